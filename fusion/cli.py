@@ -2,7 +2,8 @@
 
 Bad input of any kind ends with one line ``mmfusion: error: <field>: <rule>`` on stderr
 and exit status 2 — no traceback, nothing written. Ctrl-C (SIGINT) ends with one line and
-exit status 130, leaving no partial output (:mod:`mmfusion.io.output_dir`).
+exit status 130, ``kill`` (SIGTERM) with one line and 143, both leaving no partial output
+(:mod:`mmfusion.io.output_dir`).
 """
 
 from __future__ import annotations
@@ -18,6 +19,26 @@ from mmfusion.errors import InputError, PluginFailure, one_line
 EXIT_BAD_INPUT = 2
 EXIT_PLUGIN_FAILED = 1
 EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143  # 128 + SIGTERM
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``kill``, a job scheduler's stop), raised like Ctrl-C so the same clean-up
+    runs: temporaries are removed and no partial output is left."""
+
+
+def _trap_sigterm() -> None:
+    """Turn SIGTERM into :class:`Terminated`. pycolmap's glog installs a failure-signal
+    handler for SIGTERM when it is imported (it prints a C stack and may leave the process
+    running), so it is imported first and then replaced."""
+    import signal
+
+    import pycolmap  # noqa: F401  (installs its handler; ours replaces it below)
+
+    def _raise(signum, frame):
+        raise Terminated()
+
+    signal.signal(signal.SIGTERM, _raise)
 
 COMMANDS: dict[str, str] = {
     "bench": "mmfusion.commands.bench",
@@ -83,6 +104,7 @@ def main(argv: list[str] | None = None) -> int:
             sys.stderr.write(parser.format_help())
             return EXIT_BAD_INPUT
         args = parser.parse_args(argv)
+        _trap_sigterm()
         if args.command == "scenes":
             return _cmd_scenes()
         if args.command == "plugins":
@@ -105,7 +127,10 @@ def main(argv: list[str] | None = None) -> int:
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
-    except KeyboardInterrupt:  # Ctrl-C: temporaries are removed on the way out
+    except KeyboardInterrupt as exc:  # Ctrl-C or kill: temporaries are removed on the way out
+        if isinstance(exc, Terminated):
+            print("mmfusion: terminated (SIGTERM); no output was written", file=sys.stderr)
+            return EXIT_TERMINATED
         print("mmfusion: interrupted (SIGINT); no output was written", file=sys.stderr)
         return EXIT_INTERRUPTED
 

@@ -43,6 +43,8 @@ def mkstemp(*a, **k):
                 os.kill(os.getpid(), signal.SIGSTOP)
             elif act == "int":
                 os.kill(os.getpid(), signal.SIGINT)
+            elif act == "term":
+                os.kill(os.getpid(), signal.SIGTERM)
             else:
                 code = getattr(errno, act)
                 raise OSError(code, os.strerror(code))
@@ -138,6 +140,15 @@ def test_ctrl_c_while_writing_exit_130_nothing_partial(tmp_path):
     out = tmp_path / "out"
     line = one_line_error(faulty(["run", "one-wall", *TINY, "--out", out], "int", 3), 130)
     assert "interrupted" in line
+    assert not out.exists() and strays(tmp_path) == []
+
+
+def test_sigterm_ends_cleanly_with_143(tmp_path):
+    """``kill PID`` mid-write: one line, exit 128 + 15, nothing partial left (pycolmap's
+    own SIGTERM handler would print a C stack trace instead)."""
+    out = tmp_path / "res"
+    line = one_line_error(faulty(["run", "one-wall", *TINY, "--out", out], "term", 3), 143)
+    assert "terminated (SIGTERM)" in line
     assert not out.exists() and strays(tmp_path) == []
 
 
