@@ -32,6 +32,8 @@ class FusionInputs:
         camera: the :class:`mmfusion.world.camera.Camera` of the image, or ``None``.
         oracle_depth: ``[H, W] float32`` ground-truth depth [m], given only to an oracle
             fuser (``Fuser.needs_truth``) when the net is relative; ``None`` otherwise.
+        up: ``[3]`` unit vector of world up in the camera frame (minus gravity, from the
+            headset's IMU or the scene's device pose), or ``None`` (unknown).
     """
 
     mmwave_depth: np.ndarray
@@ -42,6 +44,7 @@ class FusionInputs:
     samples: Any = None
     camera: Any = None
     oracle_depth: np.ndarray | None = None
+    up: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

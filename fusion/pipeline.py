@@ -243,7 +243,8 @@ def run_pipeline(
                                   setup.array, carrier)
     inputs = FusionInputs(mmwave_depth=depth_px, mmwave_confidence=conf, samples=samples,
                           camera=setup.camera, rgb=rgb, net_depth=net_depth,
-                          net_kind=net_kind or "metric", oracle_depth=oracle_depth)
+                          net_kind=net_kind or "metric", oracle_depth=oracle_depth,
+                          up=scene.device.up_camera)
     fused = call_plugin("fuser", fuser, "fuse", inputs)
 
     step("metrics")

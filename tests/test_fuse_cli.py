@@ -80,6 +80,7 @@ def _bad_ranges(folder, tmp_path, **change):
 @pytest.mark.parametrize("case,field", [
     ("nan_dirs", "ranges.directions"), ("short_ranges", "ranges.range_m"),
     ("camera_size", "--camera"), ("unreadable_image", "--rgb"), ("unknown_fuser", "fuser"),
+    ("zero_up", "ranges.up"),
 ])
 def test_bad_inputs(exported, tmp_path, capsys, case, field):
     result, folder = exported
@@ -91,6 +92,8 @@ def test_bad_inputs(exported, tmp_path, capsys, case, field):
         ranges = _bad_ranges(folder, tmp_path, directions=d)
     elif case == "short_ranges":
         ranges = _bad_ranges(folder, tmp_path, range_m=result.ranges.range_m[:-1])
+    elif case == "zero_up":
+        ranges = _bad_ranges(folder, tmp_path, up=np.zeros(3))
     elif case == "camera_size":
         camera = tmp_path / "cameras.txt"
         camera.write_text("1 PINHOLE 640 360 300 300 320 180\n")

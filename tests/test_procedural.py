@@ -109,3 +109,32 @@ class _Stop(Exception):
 def _stop_after_first(epoch, loss):
     if epoch == 0:
         raise _Stop
+
+
+def test_fine_tune_starts_from_init_weights(tmp_path):
+    """``TrainSpec.init``: with a vanishing learning rate the trained net stays the
+    starting net (it does not start from a fresh random one); a file of other weights is
+    refused naming ``--init``."""
+    from mmfusion.errors import InputError
+    from mmfusion.vision.roomdepth import RoomDepthNet
+    from mmfusion.vision.training import save_weights
+
+    rng = np.random.default_rng(1)
+    data = {"rgb": rng.integers(0, 255, (8, 36, 48, 3), dtype=np.uint8),
+            "depth": rng.uniform(1.0, 5.0, (8, 36, 48)).astype(np.float32)}
+    torch.manual_seed(123)
+    start = RoomDepthNet()
+    init = tmp_path / "start.safetensors"
+    save_weights(start, init, {"name": "roomdepth"})
+    (tmp_path / "ft").mkdir()
+    tuned, _ = train(data, tmp_path / "ft", TrainSpec(epochs=1, batch=4, lr=1e-12, seed=0, init=init))
+    fresh = dict(RoomDepthNet().state_dict())  # what a from-scratch run would start from
+    for k, v in start.state_dict().items():
+        if v.dtype.is_floating_point and "running" not in k:
+            torch.testing.assert_close(tuned.state_dict()[k], v, atol=1e-6, rtol=0, msg=k)
+    assert any(not torch.equal(fresh[k], v) for k, v in start.state_dict().items())
+    bad = tmp_path / "bad.pt"
+    torch.save({"conv.weight": torch.zeros(3, 3)}, bad)
+    (tmp_path / "ft2").mkdir()
+    with pytest.raises(InputError, match="--init"):
+        train(data, tmp_path / "ft2", TrainSpec(epochs=1, batch=4, init=bad))

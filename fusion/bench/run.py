@@ -156,7 +156,7 @@ def _fuse(name: str, result, plugins=()):
     inputs = FusionInputs(
         mmwave_depth=result.depth_px, mmwave_confidence=np.isfinite(result.depth_px).astype(np.float32),
         rgb=result.rgb, net_depth=result.net_depth, net_kind=kind, samples=smp,
-        camera=result.setup.camera, oracle_depth=oracle)
+        camera=result.setup.camera, oracle_depth=oracle, up=result.scene.device.up_camera)
     return fuser.fuse(inputs)
 
 

@@ -28,6 +28,9 @@ def add_arguments(p) -> None:
     p.add_argument("--lr", type=float, default=2e-3, help="peak learning rate (default 2e-3)")
     p.add_argument("--spp", type=int, default=8, help="render samples per pixel (default 8)")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
+    p.add_argument("--init", default=None, metavar="WEIGHTS",
+                   help="start from these roomdepth weights (.safetensors/.pt) instead of random "
+                        "ones, e.g. to fine-tune the shipped net (default: from scratch)")
 
 
 def _check(args) -> None:
@@ -74,7 +77,8 @@ def main(args) -> int:
           f"{spec.width}x{spec.height}, {spec.spp} spp ({render_s:.0f} s)", flush=True)
 
     data = load_split(train_paths)
-    tspec = TrainSpec(epochs=args.epochs, batch=args.batch, lr=args.lr, seed=args.seed)
+    tspec = TrainSpec(epochs=args.epochs, batch=args.batch, lr=args.lr, seed=args.seed,
+                      init=Path(args.init) if args.init else None)
     steps = args.epochs * (args.images // args.batch)
     bar = tqdm(total=steps, desc="train", unit="step", disable=not tty, file=sys.stderr)
 
@@ -95,8 +99,10 @@ def main(args) -> int:
         "net_size": [NET_WIDTH, NET_HEIGHT], "parameters": n_parameters(net),
         "command": (f"mmfusion train-depthnet --out {args.out} --images {args.images} "
                     f"--val-images {args.val_images} --epochs {args.epochs} --seed {args.seed} "
-                    f"--batch {args.batch} --lr {args.lr} --spp {args.spp} --threads {args.threads}"),
+                    f"--batch {args.batch} --lr {args.lr} --spp {args.spp} --threads {args.threads}"
+                    + (f" --init {args.init}" if args.init else "")),
         "images": args.images, "epochs": args.epochs, "seed": args.seed,
+        "init_sha256": tspec.init_sha256(),
         "render_s": round(render_s, 1), "train_s": round(log["train_s"], 1),
         "epoch_loss": [round(v, 5) for v in log["epochs"]],
     }

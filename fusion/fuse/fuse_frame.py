@@ -68,7 +68,7 @@ def fuse_frame(rgb_path: Path, ranges_path: Path, camera_path: Path | None, out:
     mm = mmwave_map(samples, h, w)
     fused = fz.fuse(FusionInputs(mmwave_depth=mm, mmwave_confidence=np.isfinite(mm).astype(np.float32),
                                  rgb=rgb, net_depth=net, net_kind=net_kind, samples=samples,
-                                 camera=camera))
+                                 camera=camera, up=data.get("up")))
     with atomic_output_dir(out, kind="fuse") as tmp:
         files = [write_npy(tmp / "depth.npy", np.asarray(fused.depth, np.float32)),
                  write_png16_mm(tmp / "depth.png", fused.depth),

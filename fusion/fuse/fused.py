@@ -18,9 +18,12 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
    x held-out (:func:`_held_out_weight`: which of the two predicts unseen samples better).
 4. Where RGB is unreliable, depth from mmWave: the samples spread by normalized
    convolution at one beam spacing and made edge-aware by the guided filter.
-5. Panes (:mod:`mmfusion.fuse.planes`): a confident transparent return defines the
-   pane's plane (normal = beam direction); the plane is extended over the connected
-   region where net and mmWave both see farther, bounded by image edges.
+5. Panes (:mod:`mmfusion.fuse.planes`): confident seen-through returns (against the
+   aligned net and, for a metric net, its own scale) grouped by range define a pane's
+   plane (one specular point seen through main lobe and sidelobes; normal = the group's
+   mean direction); it is kept when upright (world up known) and seen only head-on
+   (specular), and extended over the connected region where net and mmWave both see
+   farther, bounded by image edges.
 
 The output depth is the reliability-weighted blend of the RGB and mmWave depths, the
 plane's depth on panes; the source map says which dominated each pixel.
@@ -37,7 +40,7 @@ import numpy as np
 from mmfusion.errors import InputError
 from mmfusion.fuse.align import DepthSamples, footprints_px, sample_image
 from mmfusion.fuse.masks import ramp, rgb_lit
-from mmfusion.fuse.planes import grow_pane, image_edges, panes_from_seeds
+from mmfusion.fuse.planes import grow_pane, image_edges, is_specular, is_upright, panes_from_seeds
 from mmfusion.fuse.scale_fit import check_kind, fit_ls, fit_robust, target, to_depth
 from mmfusion.fuse.spread import gray01, guided, normalized_blur
 from mmfusion.fusion_types import SOURCE_NAMES, FusedDepth
@@ -57,7 +60,7 @@ FUSED_DEFAULTS: dict = {
     "plane_rel_tol": 0.05,
     "pane_confidence": 0.7,
     "guide_eps": 4e-3,
-    "planes": False,
+    "planes": True,
     "cross_check": True,
 }
 """Options of the ``fused`` fuser (see the module docstring; docs/fusion.md)."""
@@ -175,7 +178,6 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     if gray is not None:
         mm = guided(gray, mm, rad, o["guide_eps"])
     mm_conf = np.nan_to_num(mm_conf) * np.clip(mm_density, 0, 1)
-
     lit = rgb_lit(gray, rad) if gray is not None else np.ones((h, w), np.float32)
     empty = np.zeros((h, w), dtype=bool)
     if inputs.net_depth is None:
@@ -249,12 +251,22 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     plane = np.zeros((h, w), dtype=bool)
     plane_depth = np.full((h, w), np.nan, np.float32)
     plane_conf = np.zeros((h, w), np.float32)
-    if o["planes"] and inputs.camera is not None and np.any(transp_k):
+    # a metric net's own scale is a second opinion on what lies behind a return: the
+    # alignment to the samples may have been pulled toward a pane's many returns
+    pane_seed, net_far_ref = transp_k, rgb_depth
+    if kind == "metric":
+        raw_min = cv2.erode(np.where(np.isfinite(net), net, np.inf).astype(np.float32),
+                            np.ones((kk, kk), np.uint8))
+        pane_seed = transp_k | seen_through(sample_image(raw_min, smp.uv), o["transparent_rel"])
+        net_far_ref = np.fmax(rgb_depth, net)
+    if o["planes"] and inputs.camera is not None and np.any(pane_seed):
         rays = _pixel_rays(inputs.camera)
         edges = image_edges(gray, lit) if gray is not None else np.zeros((h, w), bool)
-        strong = transp_k & (conf >= o["pane_confidence"])
+        strong = pane_seed & (conf >= o["pane_confidence"])
         for pane in panes_from_seeds(smp, strong, smp.origin_m):
-            mask, dp = grow_pane(pane, smp, rays, rgb_depth, mm, edges, o["plane_rel_tol"])
+            if not (is_upright(pane, inputs.up) and is_specular(pane, smp)):
+                continue
+            mask, dp = grow_pane(pane, smp, rays, net_far_ref, mm, edges, o["plane_rel_tol"])
             mask &= ~plane
             plane |= mask
             plane_depth[mask] = dp[mask]

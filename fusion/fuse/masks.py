@@ -27,6 +27,13 @@ def ramp(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
     return np.clip((np.asarray(x, dtype=np.float32) - lo) / (hi - lo), 0.0, 1.0)
 
 
+def noise_sigma(gray: np.ndarray) -> float:
+    """Immerkaer's estimate of the white-noise std of a whole image (units of ``gray``)."""
+    g = np.ascontiguousarray(gray, dtype=np.float32)
+    resp = np.abs(cv2.filter2D(g, -1, _IMMERKAER, borderType=cv2.BORDER_REFLECT))
+    return float(np.sqrt(np.pi / 2.0) / 6.0 * resp.mean())
+
+
 def local_snr(gray: np.ndarray, radius_px: int) -> tuple[np.ndarray, np.ndarray]:
     """``(mean luma, SNR)`` ``[H, W] float32`` over boxes of side 2 radius + 1."""
     k = 2 * max(1, int(radius_px)) + 1

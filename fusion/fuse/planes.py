@@ -19,8 +19,9 @@ import numpy as np
 
 from mmfusion.fuse.align import DepthSamples, sample_image
 
-NORMAL_TOL_DEG = 8.0
-"""Seeds whose beam directions differ by less than this belong to one pane [deg]."""
+RANGE_TOL = (0.03, 0.01)
+"""Seeds whose ranges differ by less than max(3 cm, 1 % of the range) see one specular
+point [m, 1]."""
 PANE_MIN_SEEDS = 3
 """A specular point is seen by every beam whose footprint holds it, so a real head-on
 pane return shows in several neighbouring beams at one range; fewer seeds are ignored."""
@@ -50,38 +51,77 @@ def panes_from_seeds(samples: DepthSamples, seed: np.ndarray, origin_m: np.ndarr
                      ) -> list[Pane]:
     """Group seed samples (``[K] bool``: transparent, confident returns) into panes.
 
-    Greedy: the strongest remaining seed (highest confidence, then shortest range — the
-    most head-on) with its direction u and range rho; every remaining seed whose
-    direction is within :data:`NORMAL_TOL_DEG` of u and whose distance u . (P - o) is
-    within 5 % of rho joins it. A group of at least :data:`PANE_MIN_SEEDS` is a pane
-    with the normal and distance described in the code.
+    A smooth pane returns one specular point, at the perpendicular distance rho_perp from
+    the array, and every beam that holds it in its main lobe *or a sidelobe* reports that
+    one range. So seeds are grouped by range: the strongest remaining seed (highest
+    confidence, then shortest range) with its range rho, and every remaining seed whose
+    range is within :data:`RANGE_TOL` of rho. A group of at least :data:`PANE_MIN_SEEDS`
+    is a pane; its normal is the members' confidence-weighted mean direction (sidelobe
+    detections lie symmetrically around the main lobe), rho_perp the members' shortest
+    range.
     """
     idx = np.flatnonzero(seed)
     order = idx[np.lexsort((samples.range_m[idx], -samples.confidence[idx]))]
-    left = list(order)
+    left = np.array(order, dtype=np.int64)
     panes = []
-    cos_tol = np.cos(np.deg2rad(NORMAL_TOL_DEG))
-    while left:
-        k = left[0]
-        n = samples.directions[k]
-        rho = float(samples.range_m[k])
-        rest = np.array(left)
-        perp = (samples.points_m[rest] - origin_m) @ n
-        same = (samples.directions[rest] @ n >= cos_tol) & (np.abs(perp - rho) <= 0.05 * rho)
+    while left.size:
+        rho = float(samples.range_m[left[0]])
+        tol = max(RANGE_TOL[0], RANGE_TOL[1] * rho)
+        same = np.abs(samples.range_m[left] - rho) <= tol
         same[0] = True
-        members = rest[same]
-        if members.size >= PANE_MIN_SEEDS:
-            # every member sees the one specular point, so the beams that catch it form a
-            # cone centred on the normal: n = their confidence-weighted mean direction,
-            # rho_perp = the shortest of their ranges
-            wts = samples.confidence[members][:, None]
-            n = np.sum(wts * samples.directions[members], axis=0)
-            n /= np.linalg.norm(n)
-            rho = float(np.min(samples.range_m[members]))
-            c = float(n @ origin_m + rho)  # n . X = n . o + rho_perp
-            panes.append(Pane(n, c, members, float(samples.confidence[members].mean())))
-        left = [m for m in left if m not in set(members.tolist())]
+        members = left[same]
+        left = left[~same]
+        if members.size < PANE_MIN_SEEDS:
+            continue
+        wts = samples.confidence[members][:, None]
+        n = np.sum(wts * samples.directions[members], axis=0)
+        n /= np.linalg.norm(n)
+        rho = float(np.min(samples.range_m[members]))
+        c = float(n @ origin_m + rho)  # n . X = n . o + rho_perp
+        panes.append(Pane(n, c, members, float(samples.confidence[members].mean())))
     return panes
+
+
+CONE_DEG = 10.0
+"""Half-angle of the head-on cone around a pane's normal [deg]: beams inside it may see
+the pane itself; a smooth pane returns nothing to beams outside it."""
+SUPPORT_TOL = (0.05, 0.02)
+"""A sample lies on a plane when its point is within max(5 cm, 2 % of its depth) of it."""
+
+
+PANE_TILT_DEG = 15.0
+"""Glass walls, doors and windows stand upright: when gravity is known, a pane's normal
+must lie within this angle of the horizontal plane [deg]."""
+
+
+def is_upright(pane: Pane, up: np.ndarray | None, tilt_deg: float = PANE_TILT_DEG) -> bool:
+    """Whether the pane's normal is within ``tilt_deg`` of horizontal (``True`` when the
+    world's up direction is unknown)."""
+    if up is None:
+        return True
+    u = np.asarray(up, dtype=np.float64)
+    u = u / np.linalg.norm(u)
+    return abs(float(pane.normal @ u)) <= np.sin(np.deg2rad(tilt_deg))
+
+
+def is_specular(pane: Pane, samples: DepthSamples, cone_deg: float = CONE_DEG) -> bool:
+    """Whether the plane is seen only near head-on, as a smooth pane is, rather than by
+    many beams away from its normal, as an opaque diffusely scattering surface is.
+
+    Support = samples whose points lie on the plane (:data:`SUPPORT_TOL`), whose beams
+    point more than ``cone_deg`` away from the normal, and whose range differs from the
+    pane's rho_perp (those at rho_perp are the specular point itself, seen through a
+    sidelobe). A pane has little support (at most ``max(5, its seed count)``); a foreground
+    object mistaken for one (a pillar the net missed) has its whole face on the plane.
+    """
+    perp = samples.points_m @ pane.normal - pane.offset_m
+    tol = np.maximum(SUPPORT_TOL[0], SUPPORT_TOL[1] * samples.depth_m)
+    on = np.abs(perp) <= tol
+    off_axis = samples.directions @ pane.normal < np.cos(np.deg2rad(cone_deg))
+    rho = pane.offset_m - float(pane.normal @ samples.origin_m)
+    same_point = np.abs(samples.range_m - rho) <= tol
+    support = int(np.sum(on & off_axis & ~same_point))
+    return support <= max(5, int(pane.seeds.size))
 
 
 def grow_pane(pane: Pane, samples: DepthSamples, rays: np.ndarray, net_depth: np.ndarray,
@@ -107,11 +147,30 @@ def grow_pane(pane: Pane, samples: DepthSamples, rays: np.ndarray, net_depth: np
     return mask, dp
 
 
+EDGE_BLUR_PX = 2.0
+"""Std of the Gaussian that smooths the image before edge detection [px]."""
+EDGE_NOISE_K = (24.0, 48.0)
+"""Canny's low / high thresholds in units of the image noise left after the blur (the
+Sobel gradient of white noise of std s has a std of about 4 s per axis... times a margin),
+so a noisy lights-on render or a dark, gained-up frame does not turn into edges."""
+
+
 def image_edges(gray: np.ndarray, lit: np.ndarray) -> np.ndarray:
-    """``[H, W] bool`` Canny edges (thresholds 20 / 60 of 255) of the smoothed image where it is
-    lit, dilated by one pixel so regions do not leak through diagonal gaps."""
+    """``[H, W] bool`` Canny edges of the image where it is lit, dilated by one pixel so
+    regions do not leak through diagonal gaps.
+
+    The image is smoothed by a Gaussian of :data:`EDGE_BLUR_PX`; Canny's thresholds are
+    :data:`EDGE_NOISE_K` times the noise left after it (Immerkaer's estimate of the image
+    noise, :func:`mmfusion.fuse.masks.noise_sigma`, divided by 2 sqrt(pi) sigma, the
+    gain of a Gaussian of std sigma on white noise), and at least 20 / 40 of 255.
+    """
+    from mmfusion.fuse.masks import noise_sigma
+
     g8 = np.clip(gray * 255.0, 0, 255).astype(np.uint8)
-    g8 = cv2.GaussianBlur(g8, (5, 5), 1.0)
-    e = cv2.Canny(g8, 20, 60) > 0
+    g8 = cv2.GaussianBlur(g8, (0, 0), EDGE_BLUR_PX)
+    left = 255.0 * noise_sigma(gray) / (2.0 * np.sqrt(np.pi) * EDGE_BLUR_PX)
+    lo = max(20.0, EDGE_NOISE_K[0] * left)
+    hi = max(40.0, EDGE_NOISE_K[1] * left)
+    e = cv2.Canny(g8, lo, hi) > 0
     e &= lit > 0.5
     return cv2.dilate(e.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0

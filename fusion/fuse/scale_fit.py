@@ -21,6 +21,12 @@ HUBER_REL = 0.05
 """Relative residual [1] where the Huber loss turns from quadratic to linear."""
 
 
+MIN_SCALE = 1e-3
+"""Lower bound of the robust fit's scale: depth (or disparity) grows with the net's output,
+so a fit that would flip it (s <= 0, a plane of constant depth fitted to a pane's returns)
+is held at a small positive scale."""
+
+
 def check_kind(kind: str) -> str:
     if kind not in NET_KINDS:
         raise InputError("depth_net.kind", f"must be one of {NET_KINDS}, got {kind!r}")
@@ -91,6 +97,7 @@ def fit_robust(x, y, w=None, huber_rel: float = HUBER_REL, near_weight: float = 
         r = (p[0] * x + p[1] - y) * sw
         return np.where(sign * r > 0, near_weight * r, r)
 
+    s0 = max(s0, MIN_SCALE * 10.0)
     res = least_squares(resid, x0=[s0, t0], loss="huber", f_scale=huber_rel, method="trf",
-                        x_scale="jac")
+                        x_scale="jac", bounds=([MIN_SCALE, -np.inf], [np.inf, np.inf]))
     return float(res.x[0]), float(res.x[1])

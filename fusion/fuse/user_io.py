@@ -13,7 +13,9 @@ Ranges file (``.npz``, arrays; docs/fusion.md):
 * ``array_offset_m`` ``[3]``: the array reference point in the camera frame [m]
   (default 0);
 * ``beam_halfwidth_deg``: half-power half-width of the beams [deg] (optional; sets the
-  footprint radius on the image).
+  footprint radius on the image);
+* ``up`` ``[3]``: world up in the camera frame (minus gravity from the headset's IMU;
+  optional; normalised on load): lets the ``fused`` fuser keep only upright panes.
 
 Camera: a COLMAP ``cameras.txt``, or a folder with one (a sparse text or binary
 reconstruction), read with pycolmap; its first camera (models PINHOLE, SIMPLE_PINHOLE,
@@ -35,7 +37,7 @@ from mmfusion.io.intrinsics import colmap_cameras_txt
 from mmfusion.world.camera import Camera
 
 RANGES_KEYS = ("directions", "range_m", "strength", "threshold", "spread_m", "confidence",
-               "array_offset_m", "beam_halfwidth_deg")
+               "array_offset_m", "beam_halfwidth_deg", "up")
 
 
 def load_rgb(path: Path) -> np.ndarray:
@@ -104,6 +106,12 @@ def load_ranges(path: Path) -> dict:
         if not (np.isfinite(hw) and 0 < hw < 90):
             raise InputError("ranges.beam_halfwidth_deg", "must be in (0, 90) degrees")
         data["beam_halfwidth_deg"] = hw
+    if "up" in data:
+        up = data["up"].astype(np.float64).reshape(-1)
+        if up.shape != (3,) or not np.all(np.isfinite(up)) or np.linalg.norm(up) < 1e-9:
+            raise InputError("ranges.up", "must be 3 finite numbers, not all 0 "
+                                          "(world up in the camera frame)")
+        data["up"] = up / np.linalg.norm(up)
     return data
 
 
@@ -181,7 +189,8 @@ def export_inputs(result, folder: Path, beam_halfwidth_deg: float | None = None)
             result.beams, result.setup.array, result.config["radio"]["carrier_hz"])))
     arrays = {"directions": result.beams.directions, "range_m": result.ranges.range_m,
               "confidence": conf, "array_offset_m": result.setup.array_offset_m,
-              "beam_halfwidth_deg": np.float64(beam_halfwidth_deg)}
+              "beam_halfwidth_deg": np.float64(beam_halfwidth_deg),
+              "up": result.scene.device.up_camera}
     out = [write_atomic(folder / "ranges.npz", lambda fh: np.savez(fh, **arrays)),
            write_text(folder / "cameras.txt", colmap_cameras_txt(result.setup.camera))]
     if result.rgb is not None:

@@ -37,13 +37,21 @@ GRAD_WEIGHT = 0.5
 
 @dataclass(frozen=True)
 class TrainSpec:
-    """Hyper-parameters: epochs, batch size, peak learning rate, weight decay, seed."""
+    """Hyper-parameters: epochs, batch size, peak learning rate, weight decay, seed, and
+    optional starting weights ``init`` (a fine-tune; ``None`` = random initialisation)."""
 
     epochs: int = 20
     batch: int = 8
     lr: float = 2e-3
     weight_decay: float = 1e-4
     seed: int = 0
+    init: Path | None = None
+
+    def init_sha256(self) -> str | None:
+        """sha256 of the starting weights (recorded so a fine-tune can be reproduced)."""
+        from mmfusion.vision.roomdepth import sha256_of
+
+        return sha256_of(self.init) if self.init is not None else None
 
 
 def depth_loss(logd: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
@@ -102,6 +110,14 @@ def train(data: dict, out: Path, spec: TrainSpec,
         raise InputError("--images", f"needs at least one batch ({spec.batch}) of images, got {n}")
     torch.manual_seed(spec.seed)
     net = RoomDepthNet()
+    if spec.init is not None:
+        from mmfusion.vision.roomdepth import load_state
+
+        try:
+            net.load_state_dict(load_state(spec.init, field="--init"))
+        except RuntimeError as exc:
+            first = str(exc).splitlines()[0]
+            raise InputError("--init", f"{spec.init}: not roomdepth weights ({first})") from None
     opt = torch.optim.AdamW(net.parameters(), lr=spec.lr, weight_decay=spec.weight_decay)
     steps_per_epoch = n // spec.batch
     sched = torch.optim.lr_scheduler.OneCycleLR(

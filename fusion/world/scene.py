@@ -108,6 +108,14 @@ class Device:
         """Device (paper-frame axes) -> world rotation."""
         return device_rotation(self.yaw_deg, self.pitch_deg, self.roll_deg)
 
+    @property
+    def up_camera(self) -> np.ndarray:
+        """``[3]`` unit vector of world up (+z) in the camera frame (x right, y down,
+        z forward): what a headset's IMU reports as minus gravity."""
+        from mmfusion.world.frames import paper_to_camera
+
+        return paper_to_camera(self.rotation.T @ np.array([0.0, 0.0, 1.0]))
+
 
 @dataclass(frozen=True)
 class Scene:

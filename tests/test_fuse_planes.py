@@ -1,0 +1,85 @@
+"""Pane detection (mmfusion.fuse.planes) on synthetic scenes with known truth: sidelobe
+returns of one specular point group into one pane with the right normal, an opaque face
+that the net missed is not taken for a pane, and edges ignore render noise."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mmfusion.fuse.align import align_ranges
+from mmfusion.fuse.fused import SOURCE, fuse_depth
+from mmfusion.fuse.masks import noise_sigma
+from mmfusion.fuse.planes import image_edges, is_specular, panes_from_seeds
+from tests.test_fusers import CAM, H, W, _inputs, _rgb, _samples, _scene
+
+
+def test_sidelobe_returns_make_one_pane_with_the_true_normal():
+    """Beams all over the image report the range 3.5 m of one specular point on the
+    normal (0, 0, 1) (main lobe near it, sidelobes far from it, symmetric): one pane,
+    normal within 2 deg of the truth, at 3.5 m."""
+    depth, _ = _scene()
+    smp, _ = _samples(depth)
+    ang = np.degrees(np.arccos(np.clip(smp.directions[:, 2], -1, 1)))
+    cross = (np.abs(smp.directions[:, 0]) < 0.03) | (np.abs(smp.directions[:, 1]) < 0.03)
+    ghost = (ang < 4.0) | cross
+    rho = np.where(ghost, 3.5, smp.range_m)
+    smp2 = align_ranges(rho, smp.directions, np.zeros(3), CAM, np.where(ghost, 0.9, 0.5))
+    panes = panes_from_seeds(smp2, ghost, np.zeros(3))
+    assert len(panes) == 1
+    p = panes[0]
+    assert np.degrees(np.arccos(p.normal[2])) < 2.0, p.normal
+    assert abs(p.offset_m - 3.5) < 0.01
+    assert is_specular(p, smp2)
+
+
+def test_opaque_face_missed_by_the_net_is_no_pane():
+    """The box face z = 3 m returns diffusely in every beam that covers it; a net that
+    misses it (sees the wall at 6 m) makes those returns 'seen through', but the face's
+    off-axis beams lie on its plane, so no plane is grown and the box keeps mmWave depth."""
+    depth, oid = _scene()
+    smp, _ = _samples(depth)
+    net = np.where(oid == 2, 6.0, depth)  # the net does not see the box
+    rgb = _rgb(np.where(oid == 2, 0, oid))  # nor does the image show it
+    det = fuse_depth(_inputs(net, rgb, smp), {"planes": True})
+    assert not det.plane.any()
+    box = np.zeros((H, W), bool)
+    box[64:116, 44:116] = True
+    # the face keeps mmWave's 3 m, not the net's 6 m; mmWave's own step is blurred by
+    # the spreading (the image shows no edge to stop it), so within a sixth of the step
+    assert abs(float(np.median(det.fused.depth[box])) - 3.0) < 0.5
+    assert np.mean(det.fused.source[box] == SOURCE["plane"]) == 0.0
+
+
+def test_edges_ignore_noise_and_find_steps():
+    """A flat grey image with strong noise (std 20/255) has almost no edges; a step of
+    100/255 in it is found along its whole length."""
+    rng = np.random.default_rng(0)
+    g = np.full((H, W), 0.4, np.float32)
+    noisy = np.clip(g + rng.normal(0, 20 / 255, g.shape), 0, 1).astype(np.float32)
+    assert abs(noise_sigma(noisy) - 20 / 255) < 3 / 255
+    lit = np.ones((H, W), np.float32)
+    assert image_edges(noisy, lit).mean() < 0.005
+    step = noisy.copy()
+    step[:, W // 2:] += 100 / 255
+    e = image_edges(np.clip(step, 0, 1), lit)
+    col = e[10:-10, W // 2 - 3:W // 2 + 3].any(axis=1)
+    assert col.mean() > 0.95
+
+
+def test_only_upright_panes_when_gravity_is_known():
+    """A pane's normal must be within PANE_TILT_DEG of horizontal once world up is known:
+    the normal (0, 0, 1) is upright for a level camera (up = -y) and 45 deg off for a
+    camera pitched 45 deg down (up = (0, -1, -1)/sqrt 2); unknown up accepts it."""
+    from mmfusion.fuse.planes import PANE_TILT_DEG, Pane, is_upright
+    from mmfusion.world.scene import Device
+
+    pane = Pane(np.array([0.0, 0.0, 1.0]), 3.5, np.arange(5), 0.9)
+    assert is_upright(pane, None)
+    level = Device().up_camera
+    np.testing.assert_allclose(level, [0.0, -1.0, 0.0], atol=1e-12)
+    assert is_upright(pane, level)
+    down45 = Device(pitch_deg=-45.0).up_camera
+    np.testing.assert_allclose(down45, [0.0, -np.sqrt(0.5), -np.sqrt(0.5)], atol=1e-12)
+    assert not is_upright(pane, down45)
+    just = Device(pitch_deg=-(PANE_TILT_DEG - 1.0)).up_camera
+    assert is_upright(pane, just) and not is_upright(pane, Device(pitch_deg=-(PANE_TILT_DEG + 1.0)).up_camera)
