@@ -51,7 +51,7 @@ FUSED_DEFAULTS: dict = {
     "huber_rel": 0.05,
     "near_weight": 0.3,
     "scale_sigma_beams": 3.0,
-    "mmwave_sigma_beams": 1.0,
+    "mmwave_sigma_beams": 0.5,
     "transparent_rel": 0.1,
     "transparent_m": 0.15,
     "leak_beams": 3.0,
