@@ -14,10 +14,15 @@ from mmfusion.errors import InputError
 from mmfusion.registry import Registry
 from mmfusion.world.scene import SCENE_KEYS, Scene, load_scene_file
 
+PROCEDURAL = "procedural:"
+"""Scene-name prefix of procedural rooms (``procedural:SEED``)."""
+
 
 def load_scene(scene: str | Path | dict, parameters: dict | None = None) -> tuple[Scene, dict]:
-    """A scene: a shipped scene's name, a scene/config ``.toml`` file, or a scene document
-    built in Python (the dict a scene file parses to: ``name``, ``device``, ``objects``,
+    """A scene: a shipped scene's name, a scene/config ``.toml`` file, ``procedural:SEED``
+    (the procedural room SEED of :mod:`mmfusion.vision.procedural`, as the depth net's
+    training data are made: a scene outside the shipped set), or a scene document built
+    in Python (the dict a scene file parses to: ``name``, ``device``, ``objects``,
     optional config tables; docs/scenes.md), with parameter overrides.
 
     Returns the scene and the whole document (whose config tables seed the run).
@@ -29,6 +34,15 @@ def load_scene(scene: str | Path | dict, parameters: dict | None = None) -> tupl
         scene_doc = {k: v for k, v in scene.items() if k in SCENE_KEYS}
         return parse_scene(scene_doc, "scene", parameters), scene
     arg = str(scene)
+    if arg.startswith(PROCEDURAL):
+        from mmfusion.vision.procedural import room_doc
+
+        seed = arg[len(PROCEDURAL):]
+        if not seed.isdigit():
+            raise InputError("scene", f"{arg!r}: procedural rooms are named procedural:SEED "
+                                      "with SEED an integer >= 0")
+        doc = room_doc(int(seed))
+        return parse_scene({k: v for k, v in doc.items() if k in SCENE_KEYS}, arg, parameters), doc
     path = Path(arg)
     if arg.endswith(".toml") or _exists(path):
         if not _exists(path, "is_file"):

@@ -138,3 +138,22 @@ def test_fine_tune_starts_from_init_weights(tmp_path):
     (tmp_path / "ft2").mkdir()
     with pytest.raises(InputError, match="--init"):
         train(data, tmp_path / "ft2", TrainSpec(epochs=1, batch=4, init=bad))
+
+
+def test_procedural_scene_names():
+    """``procedural:SEED`` names the procedural room SEED anywhere a scene is named
+    (run, bench specs); anything else after the prefix is one error naming ``scene``."""
+    from mmfusion.api import load_scene
+    from mmfusion.bench.spec import parse_spec, scene_stem
+    from mmfusion.errors import InputError
+
+    scene, _ = load_scene("procedural:900003")
+    ref = room_scene(900003)
+    assert scene.objects == ref.objects and scene.device == ref.device
+    for bad in ("procedural:", "procedural:-1", "procedural:3.5", "procedural:x"):
+        with pytest.raises(InputError, match="procedural:SEED") as exc:
+            load_scene(bad)
+        assert exc.value.field == "scene"
+    spec = parse_spec({"fusers": ["mmwave"], "scenes": [{"name": "procedural:7"}]})
+    assert [c.key for c in spec.cells()] == ["procedural-7__on__s0__mmwave"]
+    assert scene_stem("procedural:7") == "procedural-7"

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mmfusion.bench.spec import BenchSpec, Cell
+from mmfusion.bench.spec import BenchSpec, Cell, scene_stem
 from mmfusion.io.atomic import write_atomic, write_json
 
 REGION_KEYS = ("abs_rel", "delta1", "within_0_15m")
@@ -85,7 +85,7 @@ def run_bench(spec: BenchSpec, out: Path, progress: bool | None = None) -> list[
         groups.setdefault(c.group, []).append(c)
     lit_cache: dict[tuple, np.ndarray | None] = {}
     for (scene, lights, seed), group in groups.items():
-        bar.set_postfix_str(f"{Path(scene).stem} lights {lights}")
+        bar.set_postfix_str(f"{scene_stem(scene)} lights {lights}")
         result = _group_run(scene, lights, seed, spec.sets, spec.plugins)
         cells_dir.mkdir(parents=True, exist_ok=True)  # only once a run has succeeded
         lit = lit_cache.get((scene, seed))
@@ -93,7 +93,7 @@ def run_bench(spec: BenchSpec, out: Path, progress: bool | None = None) -> list[
             lit = result.rgb if lights == "on" else _lit_image(result)
             lit_cache[(scene, seed)] = lit
         regions = _regions(result, lit)
-        gkey = f"{Path(scene).stem}__{lights}__s{seed}"
+        gkey = f"{scene_stem(scene)}__{lights}__s{seed}"
         _save_npz(cells_dir / f"{gkey}.npz", rgb=_or_empty(result.rgb),
                   net=_or_empty(result.net_depth), mmwave=result.depth_px,
                   gt=result.gt.depth_m)
@@ -102,7 +102,7 @@ def run_bench(spec: BenchSpec, out: Path, progress: bool | None = None) -> list[
             metrics = _cell_metrics(fused.depth, result.gt.depth_m, regions)
             src = fused.source if fused.source is not None else np.zeros(fused.depth.shape, np.uint8)
             _save_npz(cells_dir / f"{cell.key}.npz", depth=fused.depth, source=src)
-            row = {"scene": Path(scene).stem, "lights": lights, "seed": seed, "fuser": cell.fuser,
+            row = {"scene": scene_stem(scene), "lights": lights, "seed": seed, "fuser": cell.fuser,
                    "net_kind": result.net_kind or "", **metrics}
             write_json(cells_dir / f"{cell.key}.json", _jsonable(row))
             bar.update(1)

@@ -7,7 +7,7 @@ sets = ["camera.width=640", "camera.height=360"]   # --set overrides for every r
 plugins = []                                       # extra plugin modules (as --plugin)
 
 [[scenes]]
-name = "conference-room"        # shipped scene name or a .toml path
+name = "conference-room"        # shipped scene name, a .toml path or procedural:SEED
 lights = ["on", "off"]          # default ["on"]
 ```
 
@@ -43,7 +43,13 @@ class Cell:
 
     @property
     def key(self) -> str:
-        return f"{Path(self.scene).stem}__{self.lights}__s{self.seed}__{self.fuser}"
+        return f"{scene_stem(self.scene)}__{self.lights}__s{self.seed}__{self.fuser}"
+
+
+def scene_stem(name: str) -> str:
+    """A scene's short name for files and tables: a path's stem, ``procedural:12`` ->
+    ``procedural-12``."""
+    return Path(name).stem.replace(":", "-")
 
 
 @dataclass(frozen=True)
