@@ -12,7 +12,8 @@ lights = ["on", "off"]          # default ["on"]
 ```
 
 Shipped specs live in ``mmfusion.datasets`` ``benches/``: ``default`` (the issue's
-scenes) and ``small`` (the conference room, lights on and off).
+scenes), ``small`` (the conference room, lights on and off) and ``heldout`` (procedural
+rooms outside the shipped set).
 """
 
 from __future__ import annotations
@@ -72,6 +73,13 @@ def shipped_spec(name: str) -> Path | None:
     return p if p.is_file() else None
 
 
+def shipped_specs() -> list[str]:
+    """Names of the shipped bench specs."""
+    from mmfusion.datasets import __path__ as ds_path
+
+    return sorted(p.stem for p in (Path(list(ds_path)[0]) / "benches").glob("*.toml"))
+
+
 def load_spec(arg: str | None) -> BenchSpec:
     """A spec from a shipped name (default ``default``) or a TOML path, validated: every
     scene and fuser must exist (checked before any work)."""
@@ -79,7 +87,7 @@ def load_spec(arg: str | None) -> BenchSpec:
     path = shipped_spec(arg) if not arg.endswith(".toml") else None
     path = path or Path(arg)
     if not path.is_file():
-        raise InputError("spec", f"no such bench spec: {arg} (shipped: default, small)")
+        raise InputError("spec", f"no such bench spec: {arg} (shipped: {', '.join(shipped_specs())})")
     return parse_spec(read_toml(path), str(path))
 
 
