@@ -38,7 +38,7 @@ def write_reports(spec, out: Path) -> list[Path]:
     for r in rows:
         w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in cols})
     written = [write_text(out / "results.csv", buf.getvalue()),
-               write_text(out / "report.md", _markdown(rows))]
+               write_text(out / "report.md", _markdown(rows) + "\n" + summary_markdown(rows))]
     for scene in sorted({r["scene"] for r in rows}):
         written += scene_figures(out, scene, [r for r in rows if r["scene"] == scene])
     return written
@@ -71,6 +71,73 @@ def _markdown(rows: list[dict]) -> str:
             lines.append(f"| {r['lights']} | {r['seed']} | {r['fuser']} | " + " | ".join(cells) + " |")
         lines.append("")
     return "\n".join(lines)
+
+
+def _get(rows: list[dict], scene: str, lights: str, seed, fuser: str, col: str):
+    for r in rows:
+        if (r["scene"], r["lights"], r["seed"], r["fuser"]) == (scene, lights, seed, fuser):
+            v = r.get(col)
+            return None if v is None or (isinstance(v, float) and math.isnan(v)) else float(v)
+    return None
+
+
+def summary_rows(rows: list[dict]) -> list[dict]:
+    """Per (scene, lighting, seed): how ``fused`` compares with the baselines.
+
+    ``beats_mmwave`` / ``beats_rgb``: lower ``abs_rel`` *and* higher ``delta1``;
+    ``vs_global_ls``: relative change of ``abs_rel`` against ``global-ls`` (-0.30 = 30 %
+    lower); ``glass_ok``: ``glass.within_0_15m`` at least both baselines' (None without
+    glass); ``off_over_on``: ``abs_rel`` with the lights off over the same scene and seed
+    lit (None for lit rows or without a lit row). ``None`` where a fuser is missing.
+    """
+    groups = sorted({(r["scene"], r["lights"], r["seed"]) for r in rows})
+    out = [_summary_row(rows, *grp) for grp in groups]
+    return [r for r in out if r is not None]
+
+
+def _summary_row(rows: list[dict], scene: str, lights: str, seed) -> dict | None:
+    def g(fuser, col, lt=lights):
+        return _get(rows, scene, lt, seed, fuser, col)
+
+    f_ar, f_d1 = g("fused", "abs_rel"), g("fused", "delta1")
+    if f_ar is None:
+        return None
+    beats = {}
+    for base in ("mmwave", "rgb"):
+        b_ar, b_d1 = g(base, "abs_rel"), g(base, "delta1")
+        ok = None not in (b_ar, b_d1, f_d1)
+        beats[base] = (f_ar < b_ar and f_d1 > b_d1) if ok else None
+    gls = g("global-ls", "abs_rel")
+    fg = g("fused", "glass.within_0_15m")
+    bases = [g(b, "glass.within_0_15m") for b in ("mmwave", "rgb")]
+    lit = g("fused", "abs_rel", "on") if lights == "off" else None
+    return {"scene": scene, "lights": lights, "seed": seed, "fused_abs_rel": f_ar,
+            "fused_delta1": f_d1, "beats_mmwave": beats["mmwave"], "beats_rgb": beats["rgb"],
+            "vs_global_ls": None if not gls else f_ar / gls - 1.0,
+            "fused_glass_within": fg,
+            "glass_ok": None if fg is None or None in bases else fg >= max(bases),
+            "off_over_on": None if not lit else f_ar / lit}
+
+
+def summary_markdown(rows: list[dict]) -> str:
+    """The table of :func:`summary_rows` (yes / no / blank)."""
+    def yn(v):
+        return "" if v is None else ("yes" if v else "**no**")
+
+    lines = ["## fused against the baselines", "",
+             "`beats`: lower AbsRel and higher delta1; `vs global-ls`: AbsRel change; "
+             "`glass >= baselines`: within 0.15 m on glass at least mmwave's and rgb's; "
+             "`off / on`: AbsRel lights off over lit.", "",
+             "| scene | lights | seed | fused AbsRel | fused delta1 | beats mmwave | beats rgb | "
+             "vs global-ls | glass within 0.15 m | glass >= baselines | off / on |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in summary_rows(rows):
+        vg = "" if r["vs_global_ls"] is None else f"{100 * r['vs_global_ls']:+.0f} %"
+        oo = "" if r["off_over_on"] is None else f"{r['off_over_on']:.2f}"
+        lines.append(f"| {r['scene']} | {r['lights']} | {r['seed']} | {_fmt(r['fused_abs_rel'])} | "
+                     f"{_fmt(r['fused_delta1'])} | {yn(r['beats_mmwave'])} | {yn(r['beats_rgb'])} | "
+                     f"{vg} | {_fmt(r['fused_glass_within'])} | {yn(r['glass_ok'])} | {oo} |")
+    return "\n".join(lines) + "\n"
 
 
 def scene_figures(out: Path, scene: str, rows: list[dict]) -> list[Path]:
