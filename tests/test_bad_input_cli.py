@@ -165,6 +165,7 @@ def test_ctrl_c_while_computing_exit_130_nothing_written(tmp_path):
             "    os.kill(os.getpid(), signal.SIGINT)\n"
             "    return real(*a, **k)\n"
             "s.simulate_measurements = stop\n"
+            "signal.signal(signal.SIGINT, signal.default_int_handler)  # as on a terminal\n"
             "from mmfusion.cli import main\n"
             "sys.exit(main(sys.argv[1:]))\n")
     out = tmp_path / "o"

@@ -50,6 +50,8 @@ def mkstemp(*a, **k):
                 raise OSError(code, os.strerror(code))
     return fd, name
 tempfile.mkstemp = mkstemp
+# as on a terminal: a shell that starts a job in the background hands it SIGINT ignored
+signal.signal(signal.SIGINT, signal.default_int_handler)
 from mmfusion.cli import main
 sys.exit(main(sys.argv[1:]))
 """
