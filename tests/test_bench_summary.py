@@ -39,3 +39,6 @@ def test_summary_skips_what_is_missing():
     assert r["beats_mmwave"] is True and r["beats_rgb"] is None and r["vs_global_ls"] is None
     assert r["glass_ok"] is None
     assert summary_rows([_row("on", "mmwave", 0.2, 0.8)]) == []
+    # delta1 saturates at 1: a lower AbsRel at equal delta1 = 1 still beats
+    (r,) = summary_rows([_row("on", "fused", 0.01, 1.0), _row("on", "mmwave", 0.02, 1.0)])
+    assert r["beats_mmwave"] is True

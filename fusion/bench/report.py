@@ -14,7 +14,7 @@ from mmfusion.io.atomic import write_bytes, write_text
 ID_COLS = ("scene", "lights", "seed", "fuser", "net_kind")
 TABLE_COLS = ("abs_rel", "sq_rel", "rmse_m", "rmse_log", "delta1", "delta2", "delta3",
               "coverage", "non-glass.abs_rel", "non-glass.delta1", "glass.within_0_15m",
-              "dark.abs_rel")
+              "glass-facing.within_0_15m", "dark.abs_rel")
 HIGHER_BETTER = ("delta", "coverage", "within")
 
 
@@ -84,7 +84,8 @@ def _get(rows: list[dict], scene: str, lights: str, seed, fuser: str, col: str):
 def summary_rows(rows: list[dict]) -> list[dict]:
     """Per (scene, lighting, seed): how ``fused`` compares with the baselines.
 
-    ``beats_mmwave`` / ``beats_rgb``: lower ``abs_rel`` *and* higher ``delta1``;
+    ``beats_mmwave`` / ``beats_rgb``: lower ``abs_rel`` and a ``delta1`` at least as high
+    (delta1 saturates at 1: two maps with every pixel within 25 % tie there);
     ``vs_global_ls``: relative change of ``abs_rel`` against ``global-ls`` (-0.30 = 30 %
     lower); ``glass_ok``: ``glass.within_0_15m`` at least both baselines' (None without
     glass); ``off_over_on``: ``abs_rel`` with the lights off over the same scene and seed
@@ -106,7 +107,7 @@ def _summary_row(rows: list[dict], scene: str, lights: str, seed) -> dict | None
     for base in ("mmwave", "rgb"):
         b_ar, b_d1 = g(base, "abs_rel"), g(base, "delta1")
         ok = None not in (b_ar, b_d1, f_d1)
-        beats[base] = (f_ar < b_ar and f_d1 > b_d1) if ok else None
+        beats[base] = (f_ar < b_ar and f_d1 >= b_d1) if ok else None
     gls = g("global-ls", "abs_rel")
     fg = g("fused", "glass.within_0_15m")
     bases = [g(b, "glass.within_0_15m") for b in ("mmwave", "rgb")]
@@ -125,7 +126,7 @@ def summary_markdown(rows: list[dict]) -> str:
         return "" if v is None else ("yes" if v else "**no**")
 
     lines = ["## fused against the baselines", "",
-             "`beats`: lower AbsRel and higher delta1; `vs global-ls`: AbsRel change; "
+             "`beats`: lower AbsRel and delta1 at least as high; `vs global-ls`: AbsRel change; "
              "`glass >= baselines`: within 0.15 m on glass at least mmwave's and rgb's; "
              "`off / on`: AbsRel lights off over lit.", "",
              "| scene | lights | seed | fused AbsRel | fused delta1 | beats mmwave | beats rgb | "

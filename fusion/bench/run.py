@@ -40,6 +40,26 @@ def _cell_metrics(depth, gt_depth, regions: dict[str, np.ndarray]) -> dict:
     return m
 
 
+FACING_DEG = 30.0
+"""A pane faces the device when its normal is within this angle of the device's forward
+axis [deg] (region ``glass-facing``: the pane a head-on mmWave beam can see)."""
+
+
+def _facing_glass(scene) -> list[int]:
+    """Object ids of the flat glass panes (rectangles) ahead of the device that face it."""
+    from mmfusion.world.rotations import object_rotation
+
+    fwd = scene.device.rotation @ np.array([0.0, 1.0, 0.0])
+    ids = []
+    for i, obj in enumerate(scene.objects):
+        if obj.material == "glass" and obj.kind == "rectangle":
+            n = object_rotation(obj.rotation_deg) @ np.array([0.0, 1.0, 0.0])
+            ahead = float((np.asarray(obj.center) - np.asarray(scene.device.position)) @ fwd) > 0
+            if ahead and abs(float(n @ fwd)) >= np.cos(np.deg2rad(FACING_DEG)):
+                ids.append(i)
+    return ids
+
+
 def _regions(result, rgb_lit) -> dict[str, np.ndarray]:
     labels = np.asarray(("",) + tuple(result.scene.labels), dtype=object)[result.gt.object_id + 1]
     out = {}
@@ -49,6 +69,9 @@ def _regions(result, rgb_lit) -> dict[str, np.ndarray]:
             glass |= result.gt.object_id == i
     out["glass"] = glass
     out["non-glass"] = ~glass
+    facing = _facing_glass(result.scene)
+    if facing:
+        out["glass-facing"] = np.isin(result.gt.object_id, facing)
     if rgb_lit is not None:
         from mmfusion.fuse.spread import gray01
 
