@@ -83,3 +83,34 @@ def test_only_upright_panes_when_gravity_is_known():
     assert not is_upright(pane, down45)
     just = Device(pitch_deg=-(PANE_TILT_DEG - 1.0)).up_camera
     assert is_upright(pane, just) and not is_upright(pane, Device(pitch_deg=-(PANE_TILT_DEG + 1.0)).up_camera)
+
+
+def test_sidelobe_beams_inside_a_pane_join_it():
+    """A pane z = 3.5 m in front of the wall z = 6 m fills the view. Beams
+    near its normal see it head-on; the other beams on it report its range 3.5 m through
+    their sidelobes (a strong specular point), which puts their points *nearer* than the
+    plane (3.5 cos(theta)); the beams off the pane see the wall. The grown pane covers the
+    sidelobe beams' footprints too (they see the pane's specular point, not a nearer
+    object)."""
+    depth, oid = _scene()
+    depth[:], oid[:] = 6.0, 0  # only the wall behind the pane
+    pane = np.zeros((H, W), bool)
+    pane[5:-5, 5:-5] = True  # the pane fills the view, centred on its normal (as in
+    # conference-room-outside): sidelobe points up to 40 % nearer than the plane
+    smp, _ = _samples(depth)
+    on_pane = pane[smp.uv[:, 1].astype(int), smp.uv[:, 0].astype(int)]
+    ang = np.degrees(np.arccos(np.clip(smp.directions[:, 2], -1, 1)))
+    head_on = on_pane & (ang < 4.0)
+    cross = on_pane & ~head_on  # every other beam on the pane: a sidelobe detection
+    assert head_on.sum() >= 3 and cross.sum() >= 3
+    ghost = head_on | cross
+    rho = np.where(ghost, 3.5, smp.range_m)
+    smp2 = align_ranges(rho, smp.directions, np.zeros(3), CAM, np.where(ghost, 0.95, 0.6))
+    net = depth.copy()  # the net sees the wall through the pane
+    det = fuse_depth(_inputs(net, _rgb(oid), smp2), {"planes": True})
+    cross_px = np.zeros((H, W), bool)
+    for u, v in smp2.uv[cross]:
+        cross_px[int(v), int(u)] = True
+    assert np.mean(det.plane[cross_px]) > 0.9
+    truth = np.where(pane, 3.5, depth)
+    assert np.mean(np.abs(det.fused.depth[cross_px] - truth[cross_px]) < 0.05) > 0.9

@@ -131,7 +131,9 @@ def grow_pane(pane: Pane, samples: DepthSamples, rays: np.ndarray, net_depth: np
 
     Candidate pixels: both the (aligned) net and mmWave see farther than the plane by
     more than ``rel_tol`` of the plane depth (mmWave's own seed pixels count, where it
-    sees the plane itself), not on an image edge. The region is the union of the
+    sees the plane itself, and so do the footprints of the beams that report the pane's
+    range rho_perp: the specular point seen through a sidelobe, placed nearer than the
+    plane along the beam), not on an image edge. The region is the union of the
     candidate components that hold a seed.
     """
     dp = pane.depth_along(rays)
@@ -139,12 +141,25 @@ def grow_pane(pane: Pane, samples: DepthSamples, rays: np.ndarray, net_depth: np
     with np.errstate(invalid="ignore"):
         net_far = np.isfinite(net_depth) & (net_depth > far)
         mm_far = ~np.isfinite(mm_depth) | (mm_depth > dp * (1.0 - rel_tol))
+    mm_far |= _sidelobe_footprints(pane, samples, mm_depth.shape)
     cand = np.isfinite(dp) & net_far & mm_far & ~edges
     n_lab, lab = cv2.connectedComponents(cand.astype(np.uint8), connectivity=4)
     seeds = sample_image(lab, samples.uv[pane.seeds])
     keep = np.unique(seeds[seeds > 0])
     mask = np.isin(lab, keep) if keep.size else np.zeros_like(cand)
     return mask, dp
+
+
+def _sidelobe_footprints(pane: Pane, samples: DepthSamples, shape: tuple[int, int]) -> np.ndarray:
+    """``[H, W] bool``: the footprints of the beams whose range is the pane's rho_perp
+    (within :data:`SUPPORT_TOL`), i.e. that see the pane's specular point."""
+    rho = pane.offset_m - float(pane.normal @ samples.origin_m)
+    tol = max(SUPPORT_TOL[0], SUPPORT_TOL[1] * rho)
+    out = np.zeros(shape, np.uint8)
+    for k in np.flatnonzero(np.abs(samples.range_m - rho) <= tol):
+        u, v = samples.uv[k]
+        cv2.circle(out, (int(round(u)), int(round(v))), max(1, int(round(samples.footprint_px[k]))), 1, -1)
+    return out > 0
 
 
 EDGE_BLUR_PX = 2.0
