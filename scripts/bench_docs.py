@@ -1,4 +1,5 @@
-"""The bench tables of docs/fusion.md from a finished ``mmfusion bench`` folder.
+"""The bench tables of docs/fusion.md from a finished ``mmfusion bench`` folder (its
+cell files, read by :func:`mmfusion.bench.run.read_cells`).
 
 Prints Markdown: per cell (scene x lighting x seed) the AbsRel / delta1 of every fuser,
 the glass scores, and the summary of ``fused`` against the baselines
@@ -10,23 +11,13 @@ Run: ``python scripts/bench_docs.py DIR [--command "mmfusion bench default --out
 from __future__ import annotations
 
 import argparse
-import csv
 import subprocess
 from pathlib import Path
 
 from mmfusion.bench.report import summary_markdown
+from mmfusion.bench.run import read_cells
 
 FUSERS = ("mmwave", "rgb", "global-ls", "fused")
-
-
-def _rows(folder: Path) -> list[dict]:
-    rows = list(csv.DictReader(open(Path(folder) / "results.csv", newline="")))
-    for r in rows:
-        r["seed"] = int(r["seed"])
-        for k, v in list(r.items()):
-            if k not in ("scene", "lights", "seed", "fuser", "net_kind"):
-                r[k] = float(v) if v not in ("", None) else None
-    return rows
 
 
 def _f(v) -> str:
@@ -54,7 +45,7 @@ def main() -> None:
     ap.add_argument("folder")
     ap.add_argument("--command", default=None)
     args = ap.parse_args()
-    rows = _rows(Path(args.folder))
+    rows = read_cells(Path(args.folder))
     commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
                             text=True, check=False).stdout.strip()
     if args.command:

@@ -42,12 +42,13 @@ def test_opaque_face_missed_by_the_net_is_no_pane():
     rgb = _rgb(np.where(oid == 2, 0, oid))  # nor does the image show it
     det = fuse_depth(_inputs(net, rgb, smp), {"planes": True})
     assert not det.plane.any()
-    box = np.zeros((H, W), bool)
-    box[64:116, 44:116] = True
-    # the face keeps mmWave's 3 m, not the net's 6 m; mmWave's own step is blurred by
-    # the spreading (the image shows no edge to stop it), so within a sixth of the step
-    assert abs(float(np.median(det.fused.depth[box])) - 3.0) < 0.5
-    assert np.mean(det.fused.source[box] == SOURCE["plane"]) == 0.0
+    # the face keeps mmWave's 3 m, not the net's 6 m: checked 20 px (2.5 beam spacings)
+    # inside it, beyond the band where the spreading blurs mmWave's own step (the image
+    # shows no edge to stop it)
+    inner = np.zeros((H, W), bool)
+    inner[80:100, 60:100] = True
+    assert np.mean(np.abs(det.fused.depth[inner] - 3.0) < 0.15) > 0.9
+    assert np.mean(det.fused.source[inner] == SOURCE["plane"]) == 0.0
 
 
 def test_edges_ignore_noise_and_find_steps():
@@ -73,7 +74,7 @@ def test_only_upright_panes_when_gravity_is_known():
     from mmfusion.fuse.planes import PANE_TILT_DEG, Pane, is_upright
     from mmfusion.world.scene import Device
 
-    pane = Pane(np.array([0.0, 0.0, 1.0]), 3.5, np.arange(5), 0.9)
+    pane = Pane(np.array([0.0, 0.0, 1.0]), 3.5, np.arange(5), 0.9, 3.5)
     assert is_upright(pane, None)
     level = Device().up_camera
     np.testing.assert_allclose(level, [0.0, -1.0, 0.0], atol=1e-12)

@@ -128,6 +128,7 @@ def test_fine_tune_starts_from_init_weights(tmp_path):
     save_weights(start, init, {"name": "roomdepth"})
     (tmp_path / "ft").mkdir()
     tuned, _ = train(data, tmp_path / "ft", TrainSpec(epochs=1, batch=4, lr=1e-12, seed=0, init=init))
+    torch.manual_seed(0)  # train() seeds torch with spec.seed, then builds the net
     fresh = dict(RoomDepthNet().state_dict())  # what a from-scratch run would start from
     for k, v in start.state_dict().items():
         if v.dtype.is_floating_point and "running" not in k:

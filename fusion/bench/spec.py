@@ -66,18 +66,20 @@ class BenchSpec:
                 for seed in self.seeds for f in self.fusers]
 
 
-def shipped_spec(name: str) -> Path | None:
+def _benches_dir() -> Path:
     from mmfusion.datasets import __path__ as ds_path
 
-    p = Path(list(ds_path)[0]) / "benches" / f"{name}.toml"
+    return Path(list(ds_path)[0]) / "benches"
+
+
+def shipped_spec(name: str) -> Path | None:
+    p = _benches_dir() / f"{name}.toml"
     return p if p.is_file() else None
 
 
 def shipped_specs() -> list[str]:
     """Names of the shipped bench specs."""
-    from mmfusion.datasets import __path__ as ds_path
-
-    return sorted(p.stem for p in (Path(list(ds_path)[0]) / "benches").glob("*.toml"))
+    return sorted(p.stem for p in _benches_dir().glob("*.toml"))
 
 
 def load_spec(arg: str | None) -> BenchSpec:

@@ -251,10 +251,10 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     plane = np.zeros((h, w), dtype=bool)
     plane_depth = np.full((h, w), np.nan, np.float32)
     plane_conf = np.zeros((h, w), np.float32)
-    # a metric net's own scale is a second opinion on what lies behind a return: the
-    # alignment to the samples may have been pulled toward a pane's many returns
     pane_seed, net_far_ref = transp_k, rgb_depth
-    if kind == "metric":
+    if o["planes"] and inputs.camera is not None and kind == "metric":
+        # a metric net's own scale is a second opinion on what lies behind a return: the
+        # alignment to the samples may have been pulled toward a pane's many returns
         raw_min = cv2.erode(np.where(np.isfinite(net), net, np.inf).astype(np.float32),
                             np.ones((kk, kk), np.uint8))
         pane_seed = transp_k | seen_through(sample_image(raw_min, smp.uv), o["transparent_rel"])
@@ -285,7 +285,6 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     source = np.where(np.isfinite(depth), source, SOURCE["none"]).astype(np.uint8)
     return FusedDetail(FusedDepth(depth, confidence, source), aligned, rgb_depth, mm, w_rgb,
                        lit, transparent, consistent.astype(np.float32), plane, (s, t))
-
 
 
 def _held_out_weight(smp, shape, lk, wk, aligned, mm_w, sig_sc, sig_mm, spacing) -> np.ndarray:

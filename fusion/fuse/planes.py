@@ -29,12 +29,15 @@ pane return shows in several neighbouring beams at one range; fewer seeds are ig
 
 @dataclass(frozen=True)
 class Pane:
-    """A plane n . X = c in the camera frame (n unit, c [m]) and its seed samples."""
+    """A plane n . X = c in the camera frame (n unit, c [m]), its seed samples and rho_perp."""
 
     normal: np.ndarray
     offset_m: float
     seeds: np.ndarray
     confidence: float
+    rho_m: float
+    """rho_perp: the perpendicular distance from the array, the range every beam that
+    sees the pane's specular point reports [m]."""
 
     def depth_along(self, rays: np.ndarray) -> np.ndarray:
         """Depth (camera z) [m] where unit rays ``[..., 3]`` from the camera centre meet
@@ -78,7 +81,7 @@ def panes_from_seeds(samples: DepthSamples, seed: np.ndarray, origin_m: np.ndarr
         n /= np.linalg.norm(n)
         rho = float(np.min(samples.range_m[members]))
         c = float(n @ origin_m + rho)  # n . X = n . o + rho_perp
-        panes.append(Pane(n, c, members, float(samples.confidence[members].mean())))
+        panes.append(Pane(n, c, members, float(samples.confidence[members].mean()), rho))
     return panes
 
 
@@ -87,8 +90,6 @@ CONE_DEG = 10.0
 the pane itself; a smooth pane returns nothing to beams outside it."""
 SUPPORT_TOL = (0.05, 0.02)
 """A sample lies on a plane when its point is within max(5 cm, 2 % of its depth) of it."""
-
-
 PANE_TILT_DEG = 15.0
 """Glass walls, doors and windows stand upright: when gravity is known, a pane's normal
 must lie within this angle of the horizontal plane [deg]."""
@@ -118,8 +119,7 @@ def is_specular(pane: Pane, samples: DepthSamples, cone_deg: float = CONE_DEG) -
     tol = np.maximum(SUPPORT_TOL[0], SUPPORT_TOL[1] * samples.depth_m)
     on = np.abs(perp) <= tol
     off_axis = samples.directions @ pane.normal < np.cos(np.deg2rad(cone_deg))
-    rho = pane.offset_m - float(pane.normal @ samples.origin_m)
-    same_point = np.abs(samples.range_m - rho) <= tol
+    same_point = np.abs(samples.range_m - pane.rho_m) <= tol
     support = int(np.sum(on & off_axis & ~same_point))
     return support <= max(5, int(pane.seeds.size))
 
@@ -153,10 +153,9 @@ def grow_pane(pane: Pane, samples: DepthSamples, rays: np.ndarray, net_depth: np
 def _sidelobe_footprints(pane: Pane, samples: DepthSamples, shape: tuple[int, int]) -> np.ndarray:
     """``[H, W] bool``: the footprints of the beams whose range is the pane's rho_perp
     (within :data:`SUPPORT_TOL`), i.e. that see the pane's specular point."""
-    rho = pane.offset_m - float(pane.normal @ samples.origin_m)
-    tol = max(SUPPORT_TOL[0], SUPPORT_TOL[1] * rho)
+    tol = max(SUPPORT_TOL[0], SUPPORT_TOL[1] * pane.rho_m)
     out = np.zeros(shape, np.uint8)
-    for k in np.flatnonzero(np.abs(samples.range_m - rho) <= tol):
+    for k in np.flatnonzero(np.abs(samples.range_m - pane.rho_m) <= tol):
         u, v = samples.uv[k]
         cv2.circle(out, (int(round(u)), int(round(v))), max(1, int(round(samples.footprint_px[k]))), 1, -1)
     return out > 0
@@ -165,9 +164,9 @@ def _sidelobe_footprints(pane: Pane, samples: DepthSamples, shape: tuple[int, in
 EDGE_BLUR_PX = 2.0
 """Std of the Gaussian that smooths the image before edge detection [px]."""
 EDGE_NOISE_K = (24.0, 48.0)
-"""Canny's low / high thresholds in units of the image noise left after the blur (the
-Sobel gradient of white noise of std s has a std of about 4 s per axis... times a margin),
-so a noisy lights-on render or a dark, gained-up frame does not turn into edges."""
+"""Canny's low / high thresholds in units of the image noise left after the blur (with a
+wide margin over the Sobel response of that noise), so a noisy lights-on render or a
+dark, gained-up frame does not turn into edges."""
 
 
 def image_edges(gray: np.ndarray, lit: np.ndarray) -> np.ndarray:
