@@ -82,6 +82,21 @@ def test_silog_loss_hand_values():
     bad[0, 0, :] = float("nan")
     bad[0, 1, :] = 0.0
     assert float(depth_loss(logd + c, bad)) == pytest.approx(want, rel=1e-4)
+    # lambda 0: the plain RMS log error |c|; lambda 1: blind to the offset
+    assert float(depth_loss(logd + c, depth, lam=0.0)) == pytest.approx(c, rel=1e-4)
+    assert float(depth_loss(logd + c, depth, lam=1.0)) < 1e-3 * c
+
+
+def test_resume_refuses_another_silog_lambda(tmp_path):
+    """A checkpoint of a run with one loss lambda is not resumed by a run with another."""
+    from mmfusion.errors import InputError
+
+    rng = np.random.default_rng(2)
+    data = {"rgb": rng.integers(0, 256, (4, 36, 48, 3), dtype=np.uint8),
+            "depth": rng.uniform(1.0, 5.0, (4, 36, 48)).astype(np.float32)}
+    train(data, tmp_path, TrainSpec(epochs=1, batch=4, silog_lambda=0.5))
+    with pytest.raises(InputError, match="--silog-lambda"):
+        train(data, tmp_path, TrainSpec(epochs=1, batch=4))
 
 
 def test_training_is_repeatable_and_resumes_exactly(tmp_path):

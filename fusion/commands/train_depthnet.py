@@ -28,6 +28,9 @@ def add_arguments(p) -> None:
     p.add_argument("--lr", type=float, default=2e-3, help="peak learning rate (default 2e-3)")
     p.add_argument("--spp", type=int, default=8, help="render samples per pixel (default 8)")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
+    p.add_argument("--silog-lambda", type=float, default=None, metavar="L",
+                   help="lambda of the scale-invariant log loss in [0, 1]: lower weighs each "
+                        "image's overall scale error more (default 0.85)")
     p.add_argument("--init", default=None, metavar="WEIGHTS",
                    help="start from these roomdepth weights (.safetensors/.pt) instead of random "
                         "ones, e.g. to fine-tune the shipped net (default: from scratch)")
@@ -43,6 +46,8 @@ def _check(args) -> None:
         raise InputError("--images", "must be < 10000 (training and validation seeds stay disjoint)")
     if not args.lr > 0:
         raise InputError("--lr", f"must be > 0, got {args.lr}")
+    if args.silog_lambda is not None and not 0.0 <= args.silog_lambda <= 1.0:
+        raise InputError("--silog-lambda", f"must be in [0, 1], got {args.silog_lambda}")
 
 
 def main(args) -> int:
@@ -51,7 +56,7 @@ def main(args) -> int:
 
     from mmfusion.vision.depth_data import DataSpec, build_split, load_split
     from mmfusion.vision.roomdepth import NET_HEIGHT, NET_WIDTH, n_parameters
-    from mmfusion.vision.training import TrainSpec, evaluate, save_weights, train
+    from mmfusion.vision.training import SILOG_LAMBDA, TrainSpec, evaluate, save_weights, train
 
     _check(args)
     out = Path(args.out)
@@ -77,8 +82,9 @@ def main(args) -> int:
           f"{spec.width}x{spec.height}, {spec.spp} spp ({render_s:.0f} s)", flush=True)
 
     data = load_split(train_paths)
+    lam = SILOG_LAMBDA if args.silog_lambda is None else float(args.silog_lambda)
     tspec = TrainSpec(epochs=args.epochs, batch=args.batch, lr=args.lr, seed=args.seed,
-                      init=Path(args.init) if args.init else None)
+                      init=Path(args.init) if args.init else None, silog_lambda=lam)
     steps = args.epochs * (args.images // args.batch)
     bar = tqdm(total=steps, desc="train", unit="step", disable=not tty, file=sys.stderr)
 
@@ -100,7 +106,9 @@ def main(args) -> int:
         "command": (f"mmfusion train-depthnet --out {args.out} --images {args.images} "
                     f"--val-images {args.val_images} --epochs {args.epochs} --seed {args.seed} "
                     f"--batch {args.batch} --lr {args.lr} --spp {args.spp} --threads {args.threads}"
+                    + (f" --silog-lambda {lam}" if args.silog_lambda is not None else "")
                     + (f" --init {args.init}" if args.init else "")),
+        "silog_lambda": lam,
         "images": args.images, "epochs": args.epochs, "seed": args.seed,
         "init_sha256": tspec.init_sha256(),
         "render_s": round(render_s, 1), "train_s": round(log["train_s"], 1),

@@ -32,13 +32,15 @@ from mmfusion.errors import InputError
 from mmfusion.vision.roomdepth import MAX_DEPTH_M, MIN_DEPTH_M, RoomDepthNet
 
 SILOG_LAMBDA = 0.85
+"""Default lambda of the scale-invariant log loss (``train-depthnet --silog-lambda``)."""
 GRAD_WEIGHT = 0.5
 
 
 @dataclass(frozen=True)
 class TrainSpec:
-    """Hyper-parameters: epochs, batch size, peak learning rate, weight decay, seed, and
-    optional starting weights ``init`` (a fine-tune; ``None`` = random initialisation)."""
+    """Hyper-parameters: epochs, batch size, peak learning rate, weight decay, seed,
+    optional starting weights ``init`` (a fine-tune; ``None`` = random initialisation) and
+    the loss's ``silog_lambda``."""
 
     epochs: int = 20
     batch: int = 8
@@ -46,6 +48,9 @@ class TrainSpec:
     weight_decay: float = 1e-4
     seed: int = 0
     init: Path | None = None
+    silog_lambda: float = 0.85
+    """lambda of the scale-invariant log loss: 1 ignores each image's overall scale error,
+    0 weighs it fully (the plain RMS log error)."""
 
     def init_sha256(self) -> str | None:
         """sha256 of the starting weights (recorded so a fine-tune can be reproduced)."""
@@ -54,16 +59,16 @@ class TrainSpec:
         return sha256_of(self.init) if self.init is not None else None
 
 
-def depth_loss(logd: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
+def depth_loss(logd: torch.Tensor, depth: torch.Tensor, lam: float = SILOG_LAMBDA) -> torch.Tensor:
     """Loss of predicted log-depth ``[B, 1, H, W]`` against depth ``[B, H, W]`` [m]
-    (NaN / non-positive = no target)."""
+    (NaN / non-positive = no target), with the scale-invariant log loss's ``lam``."""
     valid = torch.isfinite(depth) & (depth > MIN_DEPTH_M) & (depth < MAX_DEPTH_M)
     target = torch.log(torch.where(valid, depth, torch.ones_like(depth)))
     g = torch.where(valid, logd[:, 0] - target, torch.zeros_like(target))
     n = valid.sum(dim=(1, 2)).clamp(min=1)
     m1 = g.sum(dim=(1, 2)) / n
     m2 = (g * g).sum(dim=(1, 2)) / n
-    silog = torch.sqrt((m2 - SILOG_LAMBDA * m1 * m1).clamp(min=1e-8))
+    silog = torch.sqrt((m2 - lam * m1 * m1).clamp(min=1e-8))
     vx = valid[:, :, 1:] & valid[:, :, :-1]
     vy = valid[:, 1:, :] & valid[:, :-1, :]
     gx = (g[:, :, 1:] - g[:, :, :-1]).abs() * vx
@@ -127,8 +132,10 @@ def train(data: dict, out: Path, spec: TrainSpec,
     ck = _state_path(out)
     if ck.is_file():
         state = torch.load(str(ck), map_location="cpu", weights_only=True)
-        if int(state["n_images"]) != n or int(state["epochs_total"]) != spec.epochs:
-            raise InputError("--out", f"{ck} is from a run with other --images/--epochs; use another --out")
+        if (int(state["n_images"]) != n or int(state["epochs_total"]) != spec.epochs
+                or float(state.get("silog_lambda", SILOG_LAMBDA)) != spec.silog_lambda):
+            raise InputError("--out", f"{ck} is from a run with other --images/--epochs/--silog-lambda; "
+                             "use another --out")
         net.load_state_dict(state["model"])
         opt.load_state_dict(state["optim"])
         sched.load_state_dict(state["sched"])
@@ -143,7 +150,7 @@ def train(data: dict, out: Path, spec: TrainSpec,
         for step in range(steps_per_epoch):
             idx = np.sort(order[step * spec.batch:(step + 1) * spec.batch])
             x, y = _augment(data["rgb"][idx], data["depth"][idx], rng)
-            loss = depth_loss(net(x), y)
+            loss = depth_loss(net(x), y, spec.silog_lambda)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
@@ -157,6 +164,7 @@ def train(data: dict, out: Path, spec: TrainSpec,
 
         state = {"model": net.state_dict(), "optim": opt.state_dict(), "sched": sched.state_dict(),
                  "epoch": epoch + 1, "n_images": n, "epochs_total": spec.epochs,
+                 "silog_lambda": spec.silog_lambda,
                  "epoch_loss": torch.tensor(log["epochs"]), "train_s": log["train_s"]}
         write_atomic(ck, lambda fh, s=state: torch.save(s, fh))
         if on_epoch:
