@@ -9,7 +9,7 @@ import numpy as np
 from mmfusion.fuse.align import align_ranges
 from mmfusion.fuse.fused import SOURCE, fuse_depth
 from mmfusion.fuse.masks import noise_sigma
-from mmfusion.fuse.planes import image_edges, is_specular, panes_from_seeds
+from mmfusion.fuse.planes import image_edges, is_head_on, is_specular, panes_from_seeds
 from tests.test_fusers import CAM, H, W, _inputs, _rgb, _samples, _scene
 
 
@@ -30,6 +30,25 @@ def test_sidelobe_returns_make_one_pane_with_the_true_normal():
     assert np.degrees(np.arccos(p.normal[2])) < 2.0, p.normal
     assert abs(p.offset_m - 3.5) < 0.01
     assert is_specular(p, smp2)
+
+
+def test_head_on_beam_must_report_the_pane_range():
+    """A pane whose normal beam reports rho_perp is head-on; when that one beam reports
+    another range (the same-range returns lie on an arc, not around a specular point),
+    it is not."""
+    depth, _ = _scene()
+    smp, _ = _samples(depth)
+    ang = np.degrees(np.arccos(np.clip(smp.directions[:, 2], -1, 1)))
+    ring = ang < 4.0
+    rho = np.where(ring, 3.5, smp.range_m)
+    good = align_ranges(rho, smp.directions, np.zeros(3), CAM, np.where(ring, 0.9, 0.5))
+    pane = panes_from_seeds(good, ring, np.zeros(3))[0]
+    assert is_head_on(pane, good)
+    k = int(np.argmax(good.directions @ pane.normal))
+    rho_bad = rho.copy()
+    rho_bad[k] = 3.5 * 1.1  # 35 cm off: beyond max(5 cm, 2 %)
+    bad = align_ranges(rho_bad, smp.directions, np.zeros(3), CAM, np.where(ring, 0.9, 0.5))
+    assert not is_head_on(pane, bad)
 
 
 def test_opaque_face_missed_by_the_net_is_no_pane():

@@ -129,6 +129,35 @@ def test_fused_pane_from_head_on_return():
     assert np.mean(det.fused.source[inner] == SOURCE["plane"]) > 0.9
 
 
+def test_fused_dark_pane_facing_the_device():
+    """Lights off, a glass wall z = 2.7 m across the whole view (the room behind it, the
+    floor in front of it below): mmWave sees the pane head-on (range 2.7 m within 4 deg of
+    its normal) and the room through it elsewhere; the dark net sees nothing. The pane is
+    found from mmWave alone and covers the glass; with ``dark_panes`` off it is not."""
+    z = 2.7
+    depth, oid = _scene()
+    glass = depth > z
+    truth = np.where(glass, z, depth)
+    smp, _ = _samples(depth)
+    head_on = glass[smp.uv[:, 1].astype(int), smp.uv[:, 0].astype(int)] & (
+        smp.directions[:, 2] > np.cos(np.deg2rad(4.0)))
+    assert head_on.sum() >= 3
+    smp2 = align_ranges(np.where(head_on, z, smp.range_m), smp.directions, np.zeros(3), CAM,
+                        np.where(head_on, 0.95, 0.6))
+    net = np.random.default_rng(5).uniform(1, 10, (H, W))
+    inp = _inputs(net, _rgb(oid, lit=False), smp2)
+    det = fuse_depth(inp)
+    assert np.mean(det.plane[glass]) > 0.9
+    assert np.mean(np.abs(det.fused.depth[glass] - z) < 0.05) > 0.9
+    # the floor clearly in front of the pane stays mmWave's (floor points whose range
+    # equals the pane's, nearer the pane, may join it: the dark image cannot tell)
+    front = depth < 0.85 * z
+    assert front.sum() > 1000 and np.mean(det.plane[front]) < 0.1
+    off = fuse_depth(inp, {"dark_panes": False})
+    assert not off.plane.any()
+    assert abs_rel(det.fused.depth, truth) < 0.5 * abs_rel(off.fused.depth, truth)
+
+
 def test_bad_shapes():
     depth, oid = _scene()
     smp, _ = _samples(depth)

@@ -23,7 +23,11 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
    plane (one specular point seen through main lobe and sidelobes; normal = the group's
    mean direction); it is kept when upright (world up known) and seen only head-on
    (specular), and extended over the connected region where net and mmWave both see
-   farther, bounded by image edges.
+   farther, bounded by image edges. The beam aimed along the normal must report the
+   pane's range (head-on). In the dark (no image to tell what lies behind a return) any
+   confident return may seed a pane; it is kept when mmWave itself sees beyond the plane
+   on most of the region, and the net only vetoes where its aligned depth is clearly
+   nearer than the plane.
 
 The output depth is the reliability-weighted blend of the RGB and mmWave depths, the
 plane's depth on panes; the source map says which dominated each pixel.
@@ -40,7 +44,8 @@ import numpy as np
 from mmfusion.errors import InputError
 from mmfusion.fuse.align import DepthSamples, footprints_px, sample_image
 from mmfusion.fuse.masks import ramp, rgb_lit
-from mmfusion.fuse.planes import grow_pane, image_edges, is_specular, is_upright, panes_from_seeds
+from mmfusion.fuse.planes import (grow_pane, image_edges, is_head_on, is_specular, is_upright,
+                                  panes_from_seeds)
 from mmfusion.fuse.scale_fit import check_kind, fit_ls, fit_robust, target, to_depth
 from mmfusion.fuse.spread import gray01, guided, normalized_blur
 from mmfusion.fusion_types import SOURCE_NAMES, FusedDepth
@@ -62,6 +67,8 @@ FUSED_DEFAULTS: dict = {
     "guide_eps": 4e-3,
     "planes": True,
     "cross_check": True,
+    "dark_panes": True,
+    "dark_veto_rel": 0.3,
 }
 """Options of the ``fused`` fuser (see the module docstring; docs/fusion.md)."""
 
@@ -259,14 +266,26 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
                             np.ones((kk, kk), np.uint8))
         pane_seed = transp_k | seen_through(sample_image(raw_min, smp.uv), o["transparent_rel"])
         net_far_ref = np.fmax(rgb_depth, net)
+    # in the dark the camera cannot say what lies behind a return: every confident dark
+    # return may seed a pane, mmWave's physics decides (upright, specular, head-on, and
+    # mmWave itself sees beyond the plane), and the net only vetoes a pane it clearly
+    # sees in front of (aligned depth < (1 - dark_veto_rel) x the plane's)
+    dark_seed = np.zeros(smp.k, dtype=bool)
+    if o["dark_panes"]:
+        dark_seed = okk & (conf >= o["seed_confidence"]) & (sample_image(lit, smp.uv) < 0.5)
+        pane_seed = pane_seed | dark_seed
+        veto = aligned / np.float32(1.0 - o["dark_veto_rel"])
+        net_far_ref = np.where(lit < 0.5, veto, net_far_ref).astype(np.float32)
     if o["planes"] and inputs.camera is not None and np.any(pane_seed):
         rays = _pixel_rays(inputs.camera)
         edges = image_edges(gray, lit) if gray is not None else np.zeros((h, w), bool)
         strong = pane_seed & (conf >= o["pane_confidence"])
         for pane in panes_from_seeds(smp, strong, smp.origin_m):
-            if not (is_upright(pane, inputs.up) and is_specular(pane, smp)):
+            if not (is_upright(pane, inputs.up) and is_specular(pane, smp) and is_head_on(pane, smp)):
                 continue
             mask, dp = grow_pane(pane, smp, rays, net_far_ref, mm, edges, o["plane_rel_tol"])
+            if np.mean(dark_seed[pane.seeds]) > 0.5 and not _sees_beyond(mask, dp, mm, o):
+                continue
             mask &= ~plane
             plane |= mask
             plane_depth[mask] = dp[mask]
@@ -285,6 +304,18 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     source = np.where(np.isfinite(depth), source, SOURCE["none"]).astype(np.uint8)
     return FusedDetail(FusedDepth(depth, confidence, source), aligned, rgb_depth, mm, w_rgb,
                        lit, transparent, consistent.astype(np.float32), plane, (s, t))
+
+
+def _sees_beyond(mask: np.ndarray, dp: np.ndarray, mm: np.ndarray, o: dict) -> bool:
+    """Whether mmWave sees through a pane found in the dark: on at least half of its
+    region mmWave has no return or one farther than the plane by more than
+    max(``transparent_m``, ``transparent_rel`` x depth) (a pane transmits; an opaque wall
+    seen head-on, or a plane fitted to it a little tilted, does not)."""
+    if not mask.any():
+        return False
+    with np.errstate(invalid="ignore"):
+        beyond = ~np.isfinite(mm) | (mm - dp > np.maximum(o["transparent_m"], o["transparent_rel"] * dp))
+    return bool(np.mean(beyond[mask]) >= 0.5)
 
 
 def _held_out_weight(smp, shape, lk, wk, aligned, mm_w, sig_sc, sig_mm, spacing) -> np.ndarray:

@@ -105,6 +105,18 @@ def is_upright(pane: Pane, up: np.ndarray | None, tilt_deg: float = PANE_TILT_DE
     return abs(float(pane.normal @ u)) <= np.sin(np.deg2rad(tilt_deg))
 
 
+def is_head_on(pane: Pane, samples: DepthSamples) -> bool:
+    """Whether the beam pointing closest to the pane's normal reports the pane's range
+    rho_perp (within :data:`SUPPORT_TOL`): the specular point lies on the normal, so the
+    beam aimed at it sees it in its main lobe. Same-range returns that only happen to lie
+    on an arc of an oblique wall give a mean direction whose beam sees another range."""
+    if samples.k == 0:
+        return False
+    k = int(np.argmax(samples.directions @ pane.normal))
+    tol = max(SUPPORT_TOL[0], SUPPORT_TOL[1] * pane.rho_m)
+    return abs(float(samples.range_m[k]) - pane.rho_m) <= tol
+
+
 def is_specular(pane: Pane, samples: DepthSamples, cone_deg: float = CONE_DEG) -> bool:
     """Whether the plane is seen only near head-on, as a smooth pane is, rather than by
     many beams away from its normal, as an opaque diffusely scattering surface is.
