@@ -44,8 +44,7 @@ import numpy as np
 from mmfusion.errors import InputError
 from mmfusion.fuse.align import DepthSamples, footprints_px, sample_image
 from mmfusion.fuse.masks import ramp, rgb_lit
-from mmfusion.fuse.planes import (grow_pane, image_edges, is_head_on, is_specular, is_upright,
-                                  panes_from_seeds)
+from mmfusion.fuse.planes import grow_pane, image_edges, is_head_on, is_specular, is_upright, panes_from_seeds
 from mmfusion.fuse.scale_fit import check_kind, fit_ls, fit_robust, target, to_depth
 from mmfusion.fuse.spread import gray01, guided, normalized_blur
 from mmfusion.fusion_types import SOURCE_NAMES, FusedDepth
