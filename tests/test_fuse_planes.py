@@ -4,6 +4,8 @@ that the net missed is not taken for a pane, and edges ignore render noise."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from mmfusion.fuse.align import align_ranges
@@ -49,6 +51,12 @@ def test_head_on_beam_must_report_the_pane_range():
     rho_bad[k] = 3.5 * 1.1  # 35 cm off: beyond max(5 cm, 2 %)
     bad = align_ranges(rho_bad, smp.directions, np.zeros(3), CAM, np.where(ring, 0.9, 0.5))
     assert not is_head_on(pane, bad)
+    # a multi-target estimator: the same beam's second return at rho_perp makes it head-on
+    two = align_ranges(np.append(rho_bad, 3.5), np.vstack([smp.directions, smp.directions[k]]),
+                       np.zeros(3), CAM, np.append(np.where(ring, 0.9, 0.5), 0.9))
+    beam = np.append(np.arange(smp.k), k)
+    assert is_head_on(pane, dataclasses.replace(two, beam=beam))
+    assert not is_head_on(pane, dataclasses.replace(two, beam=np.arange(smp.k + 1)))
 
 
 def test_opaque_face_missed_by_the_net_is_no_pane():

@@ -107,14 +107,16 @@ def is_upright(pane: Pane, up: np.ndarray | None, tilt_deg: float = PANE_TILT_DE
 
 def is_head_on(pane: Pane, samples: DepthSamples) -> bool:
     """Whether the beam pointing closest to the pane's normal reports the pane's range
-    rho_perp (within :data:`SUPPORT_TOL`): the specular point lies on the normal, so the
+    rho_perp (within :data:`SUPPORT_TOL`; any of its returns, for estimators that report
+    several per beam): the specular point lies on the normal, so the
     beam aimed at it sees it in its main lobe. Same-range returns that only happen to lie
     on an arc of an oblique wall give a mean direction whose beam sees another range."""
     if samples.k == 0:
         return False
     k = int(np.argmax(samples.directions @ pane.normal))
     tol = max(SUPPORT_TOL[0], SUPPORT_TOL[1] * pane.rho_m)
-    return abs(float(samples.range_m[k]) - pane.rho_m) <= tol
+    same_beam = samples.beam == samples.beam[k]  # a multi-target estimator: several returns
+    return bool(np.any(np.abs(samples.range_m[same_beam] - pane.rho_m) <= tol))
 
 
 def is_specular(pane: Pane, samples: DepthSamples, cone_deg: float = CONE_DEG) -> bool:
