@@ -39,6 +39,12 @@ class Pane:
     """rho_perp: the perpendicular distance from the array, the range every beam that
     sees the pane's specular point reports [m]."""
 
+    @property
+    def rho_tol_m(self) -> float:
+        """How far a range may be from rho_perp and still be the specular point
+        (:data:`SUPPORT_TOL` at rho_perp) [m]."""
+        return max(SUPPORT_TOL[0], SUPPORT_TOL[1] * self.rho_m)
+
     def depth_along(self, rays: np.ndarray) -> np.ndarray:
         """Depth (camera z) [m] where unit rays ``[..., 3]`` from the camera centre meet
         the plane; NaN where they do not (parallel or behind)."""
@@ -114,9 +120,8 @@ def is_head_on(pane: Pane, samples: DepthSamples) -> bool:
     if samples.k == 0:
         return False
     k = int(np.argmax(samples.directions @ pane.normal))
-    tol = max(SUPPORT_TOL[0], SUPPORT_TOL[1] * pane.rho_m)
     same_beam = samples.beam == samples.beam[k]  # a multi-target estimator: several returns
-    return bool(np.any(np.abs(samples.range_m[same_beam] - pane.rho_m) <= tol))
+    return bool(np.any(np.abs(samples.range_m[same_beam] - pane.rho_m) <= pane.rho_tol_m))
 
 
 def is_specular(pane: Pane, samples: DepthSamples, cone_deg: float = CONE_DEG) -> bool:
@@ -167,9 +172,8 @@ def grow_pane(pane: Pane, samples: DepthSamples, rays: np.ndarray, net_depth: np
 def _sidelobe_footprints(pane: Pane, samples: DepthSamples, shape: tuple[int, int]) -> np.ndarray:
     """``[H, W] bool``: the footprints of the beams whose range is the pane's rho_perp
     (within :data:`SUPPORT_TOL`), i.e. that see the pane's specular point."""
-    tol = max(SUPPORT_TOL[0], SUPPORT_TOL[1] * pane.rho_m)
     out = np.zeros(shape, np.uint8)
-    for k in np.flatnonzero(np.abs(samples.range_m - pane.rho_m) <= tol):
+    for k in np.flatnonzero(np.abs(samples.range_m - pane.rho_m) <= pane.rho_tol_m):
         u, v = samples.uv[k]
         cv2.circle(out, (int(round(u)), int(round(v))), max(1, int(round(samples.footprint_px[k]))), 1, -1)
     return out > 0

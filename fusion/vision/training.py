@@ -48,7 +48,7 @@ class TrainSpec:
     weight_decay: float = 1e-4
     seed: int = 0
     init: Path | None = None
-    silog_lambda: float = 0.85
+    silog_lambda: float = SILOG_LAMBDA
     """lambda of the scale-invariant log loss: 1 ignores each image's overall scale error,
     0 weighs it fully (the plain RMS log error)."""
 
