@@ -142,3 +142,34 @@ def test_sidelobe_beams_inside_a_pane_join_it():
     assert np.mean(det.plane[cross_px]) > 0.9
     truth = np.where(pane, 3.5, depth)
     assert np.mean(np.abs(det.fused.depth[cross_px] - truth[cross_px]) < 0.05) > 0.9
+
+
+def test_pane_pieces_inside_its_hull_join_it():
+    """A pane z = 3.5 m fills the left part of the view, in front of a wall at 6 m. A
+    chair back (a square frame at 1.5 m) stands in front of it; through the frame's
+    opening both sensors see the wall, so that opening is the same pane, cut off from
+    the rest in the image. It joins the pane with ``fill_holes`` and not without; a strip
+    beyond a full-height post at the right edge is outside the pane's hull and never
+    joins."""
+    from mmfusion.fuse.planes import Pane, grow_pane
+
+    net = np.full((H, W), 6.0, np.float32)
+    net[40:140, 100:180] = 1.5          # the chair back's frame ...
+    net[60:120, 120:160] = 6.0          # ... and its opening
+    net[:, 250:262] = 1.5               # a post; right of it, a strip outside the pane
+    smp, _ = _samples(net.astype(np.float64))
+    seeds = np.flatnonzero((smp.uv[:, 0] < 90) & (smp.uv[:, 1] > 20) & (smp.uv[:, 1] < 160))
+    pane = Pane(np.array([0.0, 0.0, 1.0]), 3.5, seeds, 0.9, 3.5)
+    mm = np.full((H, W), np.nan, np.float32)  # no return beyond the pane
+    rays = CAM.pixel_rays().astype(np.float32)
+    edges = np.zeros((H, W), bool)
+    opening = np.zeros((H, W), bool)
+    opening[62:118, 122:158] = True
+    strip = np.zeros((H, W), bool)
+    strip[:, 264:] = True
+    plain, _ = grow_pane(pane, smp, rays, net, mm, edges, 0.05, fill_holes=False)
+    filled, dp = grow_pane(pane, smp, rays, net, mm, edges, 0.05, fill_holes=True)
+    assert plain[10:170, 10:90].all() and not plain[opening].any()
+    assert filled[opening].all()
+    assert not filled[strip].any() and not filled[net < 2.0].any()
+    np.testing.assert_allclose(dp[filled], 3.5, atol=1e-4)

@@ -10,24 +10,27 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
 2. Local scale: the per-sample log ratios l_k = log(d_k / A(u_k)) are spread by
    normalized convolution (a Gaussian of a few beam spacings), re-weighted once by their
    residual (Cauchy weights), and made edge-aware with the guided filter on the image:
-   the map L; the RGB depth is A exp(L).
+   the map L; the RGB depth is A exp(L). With ``depth_guide`` the spreading is also
+   guided by the aligned net's log-depth (:func:`mmfusion.fuse.spread.guided_blur_by_depth`),
+   so the scales of two surfaces at different depths do not mix across their edge.
 3. Reliability of RGB, per pixel in [0, 1]: lit (luma and local SNR,
    :mod:`mmfusion.fuse.masks`) x not transparent (mmWave has a confident surface nearer
    than the locally aligned net, by more than ``transparent_rel`` and
    ``transparent_m``) x consistent (the local spread of the residual log ratios is small)
    x held-out (:func:`_held_out_weight`: which of the two predicts unseen samples better).
 4. Where RGB is unreliable, depth from mmWave: the samples spread by normalized
-   convolution at one beam spacing and made edge-aware by the guided filter.
+   convolution at half a beam spacing and made edge-aware by the guided filter.
 5. Panes (:mod:`mmfusion.fuse.planes`): confident seen-through returns (against the
    aligned net and, for a metric net, its own scale) grouped by range define a pane's
    plane (one specular point seen through main lobe and sidelobes; normal = the group's
    mean direction); it is kept when upright (world up known) and seen only head-on
    (specular), and extended over the connected region where net and mmWave both see
-   farther, bounded by image edges. The beam aimed along the normal must report the
-   pane's range (head-on). In the dark (no image to tell what lies behind a return) any
-   confident return may seed a pane; it is kept when mmWave itself sees beyond the plane
-   on most of the region, and the net only vetoes where its aligned depth is clearly
-   nearer than the plane.
+   farther, bounded by image edges (and, with ``pane_holes``, the pieces of it inside
+   that region's convex hull that furniture cut off). The beam aimed along the normal
+   must report the pane's range (head-on). In the dark (no image to tell what lies
+   behind a return) any confident return may seed a pane; it is kept when mmWave itself
+   sees beyond the plane on most of the region, and the net only vetoes where its
+   aligned depth is clearly nearer than the plane.
 
 The output depth is the reliability-weighted blend of the RGB and mmWave depths, the
 plane's depth on panes; the source map says which dominated each pixel.
@@ -46,7 +49,7 @@ from mmfusion.fuse.align import DepthSamples, footprints_px, sample_image
 from mmfusion.fuse.masks import ramp, rgb_lit
 from mmfusion.fuse.planes import grow_pane, image_edges, is_head_on, is_specular, is_upright, panes_from_seeds
 from mmfusion.fuse.scale_fit import check_kind, fit_ls, fit_robust, target, to_depth
-from mmfusion.fuse.spread import gray01, guided, normalized_blur
+from mmfusion.fuse.spread import gray01, guided, guided_blur_by_depth, normalized_blur
 from mmfusion.fusion_types import SOURCE_NAMES, FusedDepth
 
 SOURCE = {name: code for code, name in enumerate(SOURCE_NAMES)}
@@ -68,6 +71,9 @@ FUSED_DEFAULTS: dict = {
     "cross_check": True,
     "dark_panes": True,
     "dark_veto_rel": 0.3,
+    "depth_guide": True,
+    "depth_sigma_log": 0.1,
+    "pane_holes": True,
 }
 """Options of the ``fused`` fuser (see the module docstring; docs/fusion.md)."""
 
@@ -234,7 +240,12 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     transp_k |= seen_through(a_min_k * np.exp(l0_k), o["transparent_rel"])
     r0 = lk - l0_k
     w2 = wk / (1.0 + (r0 / 0.1) ** 2) * ~transp_k
-    lmap, dens = normalized_blur((h, w), smp.uv, lk, w2, sig_sc)
+    if o["depth_guide"]:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            g_log = np.log(aligned).astype(np.float32)
+        lmap, dens = guided_blur_by_depth((h, w), smp.uv, lk, w2, sig_sc, g_log, o["depth_sigma_log"])
+    else:
+        lmap, dens = normalized_blur((h, w), smp.uv, lk, w2, sig_sc)
     lmap = np.nan_to_num(lmap)
     if gray is not None:
         lmap = guided(gray, lmap, rad, o["guide_eps"])
@@ -282,7 +293,8 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
         for pane in panes_from_seeds(smp, strong, smp.origin_m):
             if not (is_upright(pane, inputs.up) and is_specular(pane, smp) and is_head_on(pane, smp)):
                 continue
-            mask, dp = grow_pane(pane, smp, rays, net_far_ref, mm, edges, o["plane_rel_tol"])
+            mask, dp = grow_pane(pane, smp, rays, net_far_ref, mm, edges, o["plane_rel_tol"],
+                                 o["pane_holes"])
             if np.mean(dark_seed[pane.seeds]) > 0.5 and not _sees_beyond(mask, dp, mm, o):
                 continue
             mask &= ~plane

@@ -144,7 +144,7 @@ def is_specular(pane: Pane, samples: DepthSamples, cone_deg: float = CONE_DEG) -
 
 
 def grow_pane(pane: Pane, samples: DepthSamples, rays: np.ndarray, net_depth: np.ndarray,
-              mm_depth: np.ndarray, edges: np.ndarray, rel_tol: float
+              mm_depth: np.ndarray, edges: np.ndarray, rel_tol: float, fill_holes: bool = False
               ) -> tuple[np.ndarray, np.ndarray]:
     """``(mask [H, W] bool, plane depth [H, W] float32)``: the pane's connected region.
 
@@ -153,7 +153,8 @@ def grow_pane(pane: Pane, samples: DepthSamples, rays: np.ndarray, net_depth: np
     sees the plane itself, and so do the footprints of the beams that report the pane's
     range rho_perp: the specular point seen through a sidelobe, placed nearer than the
     plane along the beam), not on an image edge. The region is the union of the
-    candidate components that hold a seed.
+    candidate components that hold a seed, and with ``fill_holes`` the candidate components
+    inside that region's convex hull (:func:`_inside_hull`).
     """
     dp = pane.depth_along(rays)
     far = dp * (1.0 + rel_tol)
@@ -166,7 +167,29 @@ def grow_pane(pane: Pane, samples: DepthSamples, rays: np.ndarray, net_depth: np
     seeds = sample_image(lab, samples.uv[pane.seeds])
     keep = np.unique(seeds[seeds > 0])
     mask = np.isin(lab, keep) if keep.size else np.zeros_like(cand)
+    if fill_holes and keep.size:
+        mask |= _inside_hull(mask, lab, n_lab)
     return mask, dp
+
+
+HULL_SHARE = 0.9
+"""Share of a candidate component's pixels that must lie inside the convex hull of the
+pane's seeded region for the component to join the pane."""
+
+
+def _inside_hull(mask: np.ndarray, lab: np.ndarray, n_lab: int) -> np.ndarray:
+    """``[H, W] bool``: the candidate components (labels ``lab``) lying inside the
+    convex hull of ``mask``. A pane is a convex plane piece, so its image is convex; the
+    furniture in front of it cuts it into pieces, and a piece between two chairs where
+    both sensors see beyond the plane is the same pane, not connected in the image."""
+    pts = cv2.findNonZero(mask.astype(np.uint8))
+    hull = np.zeros(mask.shape, np.uint8)
+    cv2.fillConvexPoly(hull, cv2.convexHull(pts), 1)
+    inside = np.bincount(lab.reshape(-1), weights=hull.reshape(-1).astype(np.float64), minlength=n_lab)
+    total = np.bincount(lab.reshape(-1), minlength=n_lab).astype(np.float64)
+    join = inside >= HULL_SHARE * np.maximum(total, 1)
+    join[0] = False
+    return join[lab]
 
 
 def _sidelobe_footprints(pane: Pane, samples: DepthSamples, shape: tuple[int, int]) -> np.ndarray:

@@ -16,6 +16,8 @@ import kornia
 import numpy as np
 import torch
 
+from mmfusion.fuse.align import sample_image
+
 TINY = 1e-12
 
 
@@ -83,3 +85,66 @@ def guided(guide: np.ndarray, src: np.ndarray, radius_px: float, eps: float,
     res = out[0, 0].numpy()
     res[bad] = np.nan
     return res
+
+
+def guided_blur_by_depth(shape, uv, values, weights, sigma_px: float, guide_log: np.ndarray,
+                         sigma_log: float) -> tuple[np.ndarray, np.ndarray]:
+    """Normalized convolution that does not mix depths: a sample counts at a pixel with
+    its spatial Gaussian weight (std ``sigma_px`` [px]) times
+    exp(-(g_k - g(p))^2 / (2 ``sigma_log``^2)), g = the guide ``guide_log`` ``[H, W]`` (a
+    log-depth, e.g. ln of the aligned net depth) at the pixel and at the sample's pixel.
+
+    A joint bilateral filter of sparse samples on a bilateral grid (Paris & Durand 2006):
+    the guide's range is cut into levels ``sigma_log`` apart; each level holds the
+    samples weighted by their Gaussian distance to it, splatted and blurred on the coarse
+    grid of :func:`normalized_blur`; each pixel reads the two levels around its own guide
+    value (bilinear in the image, linear between levels; ``cv2.remap`` on the levels
+    stacked in one atlas). So a pillar's samples fill the pillar and the wall's the
+    wall, where a plain blur averages across the edge. Pixels whose guide is not finite,
+    or that no sample of their depth reaches, get the plain :func:`normalized_blur`.
+    Returns the map and the weight density as :func:`normalized_blur` does."""
+    plain, dens = normalized_blur(shape, uv, values, weights, sigma_px)
+    g = np.asarray(guide_log, np.float32)
+    fin = np.isfinite(g)
+    if not fin.any() or not sigma_log > 0:
+        return plain, dens
+    h, w = shape
+    gk = sample_image(g, uv)
+    ok = np.isfinite(values) & np.isfinite(weights) & (weights > 0) & np.isfinite(gk)
+    uv, values, weights, gk = uv[ok], values[ok], weights[ok], gk[ok]
+    lo = float(np.min(g[fin]))
+    n = int(np.ceil((float(np.max(g[fin])) - lo) / sigma_log)) + 2
+    f = int(np.clip(sigma_px // 2, 1, 4))
+    hc, wc = -(-h // f), -(-w // f)
+    sc = sigma_px / f
+    tile = hc + 2  # one replicated row above and below each level, so remap does not bleed
+    num = np.zeros((n * tile, wc), np.float32)
+    den = np.zeros((n * tile, wc), np.float32)
+    for b in range(n):
+        wb = weights * np.exp(-0.5 * ((gk - (lo + b * sigma_log)) / sigma_log) ** 2)
+        if not np.any(wb > 1e-6):
+            continue
+        nb, db = splat((hc, wc), uv / f, values, wb)
+        for src, dst in ((nb, num), (db, den)):
+            blur = cv2.GaussianBlur(src.astype(np.float32), (0, 0), sc, borderType=cv2.BORDER_REFLECT)
+            dst[b * tile + 1:(b + 1) * tile - 1] = blur
+            dst[b * tile] = blur[0]
+            dst[(b + 1) * tile - 1] = blur[-1]
+    pos = np.clip((np.where(fin, g, lo) - lo) / sigma_log, 0, n - 1.001)
+    b0 = np.floor(pos)
+    frac = (pos - b0).astype(np.float32)
+    xc = np.broadcast_to(((np.arange(w) + 0.5) / f - 0.5).astype(np.float32)[None, :], (h, w))
+    yc = np.clip((np.arange(h) + 0.5) / f - 0.5, 0, hc - 1).astype(np.float32)[:, None]
+    parts = []
+    for lev in (b0, b0 + 1):
+        ya = (lev * tile + 1 + yc).astype(np.float32)
+        parts.append([cv2.remap(a, xc, ya, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+                      for a in (num, den)])
+    (n0, d0), (n1, d1) = parts
+    nn = (1 - frac) * n0 + frac * n1
+    dd = (1 - frac) * d0 + frac * d1
+    peak = 1.0 / (2.0 * np.pi * sc**2)
+    reach = fin & (dd > 1e-3 * peak)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = np.where(reach, nn / dd, plain)
+    return out.astype(np.float32), np.where(reach, dd / peak, dens).astype(np.float32)

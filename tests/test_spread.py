@@ -1,0 +1,62 @@
+"""Spreading sparse samples (mmfusion.fuse.spread): the depth-guided normalized
+convolution keeps a depth step that a plain blur smears, and reduces to the plain blur
+when the guide is flat."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mmfusion.fuse.spread import guided_blur_by_depth, normalized_blur
+
+H, W = 90, 160
+
+
+def _step_scene():
+    """A pillar (x < 60) at 2 m in front of a wall at 5 m; samples every 8 px."""
+    depth = np.where(np.arange(W)[None, :] < 60, 2.0, 5.0) * np.ones((H, 1))
+    vv, uu = np.mgrid[4:H:8, 4:W:8]
+    uv = np.stack([uu.ravel() + 0.5, vv.ravel() + 0.5], 1).astype(np.float64)
+    vals = depth[vv.ravel(), uu.ravel()]
+    return depth, uv, vals
+
+
+def test_depth_guide_keeps_the_step_a_plain_blur_smears():
+    """Guide = the log-depth of the scene: within 2 px of the step, every pixel keeps its
+    own side's depth within 1 cm; the plain blur of the same samples is off there by
+    more than 0.5 m (so the test can tell them apart)."""
+    depth, uv, vals = _step_scene()
+    wts = np.ones_like(vals)
+    plain, _ = normalized_blur((H, W), uv, vals, wts, 8.0)
+    guided, dens = guided_blur_by_depth((H, W), uv, vals, wts, 8.0, np.log(depth), 0.1)
+    band = np.zeros((H, W), bool)
+    band[:, 57:63] = True
+    assert np.max(np.abs(plain - depth)[band]) > 0.5
+    assert np.max(np.abs(guided - depth)[band]) < 0.01
+    assert np.max(np.abs(guided - depth)) < 0.01
+    assert np.all(dens > 0)
+
+
+def test_flat_guide_is_the_plain_blur():
+    """A constant guide weighs every sample alike: the result is the plain normalized
+    convolution (to float32 rounding) for any sample values."""
+    rng = np.random.default_rng(3)
+    _, uv, _ = _step_scene()
+    vals = rng.uniform(1.0, 9.0, uv.shape[0])
+    wts = rng.uniform(0.2, 1.0, uv.shape[0])
+    plain, dp = normalized_blur((H, W), uv, vals, wts, 6.0)
+    flat, df = guided_blur_by_depth((H, W), uv, vals, wts, 6.0, np.full((H, W), 0.7, np.float32), 0.1)
+    np.testing.assert_allclose(flat, plain, rtol=1e-4)
+    np.testing.assert_allclose(df, dp, rtol=1e-3)
+
+
+def test_pixels_no_sample_of_their_depth_reaches_fall_back_to_the_plain_blur():
+    """Where the guide says 9 m but every sample lies at 2 or 5 m (more than 4 sigma
+    away in log-depth), the map is the plain blur, not NaN."""
+    depth, uv, vals = _step_scene()
+    guide = np.log(depth)
+    guide[30:60, 100:130] = np.log(9.0)
+    wts = np.ones_like(vals)
+    plain, _ = normalized_blur((H, W), uv, vals, wts, 8.0)
+    out, _ = guided_blur_by_depth((H, W), uv, vals, wts, 8.0, guide, 0.1)
+    assert np.all(np.isfinite(out))
+    np.testing.assert_allclose(out[35:55, 105:125], plain[35:55, 105:125], rtol=1e-5)
