@@ -173,3 +173,36 @@ def test_pane_pieces_inside_its_hull_join_it():
     assert filled[opening].all()
     assert not filled[strip].any() and not filled[net < 2.0].any()
     np.testing.assert_allclose(dp[filled], 3.5, atol=1e-4)
+
+
+def test_mmwave_spread_of_a_chair_does_not_cut_the_pane():
+    """A chair back (net: exact, 1.5 m) stands in front of a pane z = 3.5 m; mmWave's
+    spread map draws the chair 8 px too wide on every side (its beams' footprints). The
+    pane then stops 8 px short of the chair unless mmWave's test allows a footprint of
+    spread (``mm_spread_px`` = 8) or the image is lit (the net alone decides); never
+    does the pane cover the chair itself."""
+    from mmfusion.fuse.planes import Pane, grow_pane
+
+    net = np.full((H, W), 6.0, np.float32)
+    chair = np.zeros((H, W), bool)
+    chair[60:150, 120:180] = True
+    net[chair] = 1.5
+    mm = np.full((H, W), 6.0, np.float32)
+    mm[52:158, 112:188] = 1.5  # the chair, 8 px fatter
+    band = np.zeros((H, W), bool)
+    band[54:156, 114:186] = True
+    band &= ~chair
+    smp, _ = _samples(net.astype(np.float64))
+    seeds = np.flatnonzero(smp.uv[:, 0] < 90)
+    pane = Pane(np.array([0.0, 0.0, 1.0]), 3.5, seeds, 0.9, 3.5)
+    rays = CAM.pixel_rays().astype(np.float32)
+    edges = np.zeros((H, W), bool)
+    args = (pane, smp, rays, net, mm, edges, 0.05)
+    short, _ = grow_pane(*args)
+    spread, _ = grow_pane(*args, mm_spread_px=8.0)
+    lit, _ = grow_pane(*args, lit=np.ones((H, W), np.float32))
+    dark, _ = grow_pane(*args, lit=np.zeros((H, W), np.float32))
+    assert not short[band].any() and not dark[band].any()
+    assert spread[band].all() and lit[band].all()
+    for m in (short, spread, lit, dark):
+        assert not m[chair].any() and m[:, :100].all()

@@ -25,7 +25,8 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
    plane (one specular point seen through main lobe and sidelobes; normal = the group's
    mean direction); it is kept when upright (world up known) and seen only head-on
    (specular), and extended over the connected region where net and mmWave both see
-   farther, bounded by image edges (and, with ``pane_holes``, the pieces of it inside
+   farther (mmWave within a footprint; the net alone where the image is lit), bounded
+   by image edges (and, with ``pane_holes``, the pieces of it inside
    that region's convex hull that furniture cut off). The beam aimed along the normal
    must report the pane's range (head-on). In the dark (no image to tell what lies
    behind a return) any confident return may seed a pane; it is kept when mmWave itself
@@ -294,7 +295,7 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
             if not (is_upright(pane, inputs.up) and is_specular(pane, smp) and is_head_on(pane, smp)):
                 continue
             mask, dp = grow_pane(pane, smp, rays, net_far_ref, mm, edges, o["plane_rel_tol"],
-                                 o["pane_holes"])
+                                 o["pane_holes"], beam_r, lit)
             if np.mean(dark_seed[pane.seeds]) > 0.5 and not _sees_beyond(mask, dp, mm, o):
                 continue
             mask &= ~plane

@@ -144,24 +144,38 @@ def is_specular(pane: Pane, samples: DepthSamples, cone_deg: float = CONE_DEG) -
 
 
 def grow_pane(pane: Pane, samples: DepthSamples, rays: np.ndarray, net_depth: np.ndarray,
-              mm_depth: np.ndarray, edges: np.ndarray, rel_tol: float, fill_holes: bool = False
+              mm_depth: np.ndarray, edges: np.ndarray, rel_tol: float, fill_holes: bool = False,
+              mm_spread_px: float = 0.0, lit: np.ndarray | None = None
               ) -> tuple[np.ndarray, np.ndarray]:
     """``(mask [H, W] bool, plane depth [H, W] float32)``: the pane's connected region.
 
     Candidate pixels: both the (aligned) net and mmWave see farther than the plane by
-    more than ``rel_tol`` of the plane depth (mmWave's own seed pixels count, where it
-    sees the plane itself, and so do the footprints of the beams that report the pane's
-    range rho_perp: the specular point seen through a sidelobe, placed nearer than the
-    plane along the beam), not on an image edge. The region is the union of the
-    candidate components that hold a seed, and with ``fill_holes`` the candidate components
-    inside that region's convex hull (:func:`_inside_hull`).
+    more than ``rel_tol`` of the plane depth, not on an image edge. For mmWave it is
+    enough anywhere within ``mm_spread_px`` (a beam footprint radius) of the pixel: a
+    near object's return spreads over a footprint past its edge, so mmWave draws a chair
+    in front of the pane that much too wide, and the net draws its edge. Where the image
+    is lit (``lit`` ``[H, W]`` >= 0.5) the net alone decides: a net trained on the first
+    opaque surface sees every opaque object in front of the pane, and mmWave there says
+    only how far its beams spread the nearest one (at least a footprint, more through
+    the beam's skirt: a strong near return leaks over several). mmWave's own
+    seed pixels count, where it sees the plane itself, and so do the footprints of the
+    beams that report the pane's range rho_perp (the specular point seen through a
+    sidelobe, placed nearer than the plane along the beam). The region is the union of
+    the candidate components that hold a seed, and with ``fill_holes`` the candidate
+    components inside that region's convex hull (:func:`_inside_hull`).
     """
     dp = pane.depth_along(rays)
     far = dp * (1.0 + rel_tol)
     with np.errstate(invalid="ignore"):
         net_far = np.isfinite(net_depth) & (net_depth > far)
         mm_far = ~np.isfinite(mm_depth) | (mm_depth > dp * (1.0 - rel_tol))
+    if mm_spread_px >= 1:
+        r = int(round(mm_spread_px))
+        disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+        mm_far = cv2.dilate(mm_far.astype(np.uint8), disk) > 0
     mm_far |= _sidelobe_footprints(pane, samples, mm_depth.shape)
+    if lit is not None:
+        mm_far |= lit >= 0.5
     cand = np.isfinite(dp) & net_far & mm_far & ~edges
     n_lab, lab = cv2.connectedComponents(cand.astype(np.uint8), connectivity=4)
     seeds = sample_image(lab, samples.uv[pane.seeds])
