@@ -60,3 +60,17 @@ def test_pixels_no_sample_of_their_depth_reaches_fall_back_to_the_plain_blur():
     out, _ = guided_blur_by_depth((H, W), uv, vals, wts, 8.0, guide, 0.1)
     assert np.all(np.isfinite(out))
     np.testing.assert_allclose(out[35:55, 105:125], plain[35:55, 105:125], rtol=1e-5)
+
+
+def test_extreme_guide_values_cost_no_levels_and_change_nothing_near_the_samples():
+    """A few guide pixels at ln(1e30) (a degenerate alignment) leave the map where the
+    samples' depths are unchanged and fall back to the plain blur themselves."""
+    depth, uv, vals = _step_scene()
+    wts = np.ones_like(vals)
+    guide = np.log(depth)
+    ref, _ = guided_blur_by_depth((H, W), uv, vals, wts, 8.0, guide, 0.1)
+    guide[0, :3] = np.log(1e30)
+    plain, _ = normalized_blur((H, W), uv, vals, wts, 8.0)
+    out, _ = guided_blur_by_depth((H, W), uv, vals, wts, 8.0, guide, 0.1)
+    np.testing.assert_allclose(out[1:], ref[1:], rtol=1e-5)
+    np.testing.assert_allclose(out[0, :3], plain[0, :3], rtol=1e-5)

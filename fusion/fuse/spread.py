@@ -112,8 +112,14 @@ def guided_blur_by_depth(shape, uv, values, weights, sigma_px: float, guide_log:
     gk = sample_image(g, uv)
     ok = np.isfinite(values) & np.isfinite(weights) & (weights > 0) & np.isfinite(gk)
     uv, values, weights, gk = uv[ok], values[ok], weights[ok], gk[ok]
-    lo = float(np.min(g[fin]))
-    n = int(np.ceil((float(np.max(g[fin])) - lo) / sigma_log)) + 2
+    if not uv.shape[0]:
+        return plain, dens
+    # levels only where samples are (a pixel 4 sigma beyond every sample's guide value
+    # gets the plain spread anyway), so an extreme guide value costs no levels
+    lo = max(float(np.min(g[fin])), float(np.min(gk)) - 4.0 * sigma_log)
+    hi = min(float(np.max(g[fin])), float(np.max(gk)) + 4.0 * sigma_log)
+    fin &= (g >= lo) & (g <= hi)
+    n = int(np.ceil(max(hi - lo, 0.0) / sigma_log)) + 2
     f = int(np.clip(sigma_px // 2, 1, 4))
     hc, wc = -(-h // f), -(-w // f)
     sc = sigma_px / f
