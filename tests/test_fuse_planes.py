@@ -206,3 +206,26 @@ def test_mmwave_spread_of_a_chair_does_not_cut_the_pane():
     assert spread[band].all() and lit[band].all()
     for m in (short, spread, lit, dark):
         assert not m[chair].any() and m[:, :100].all()
+
+
+def test_edge_lines_drawn_on_a_pane_join_it():
+    """A reflection on a pane (z = 3.5 m, wall at 6 m behind) draws a 3 px edge line
+    inside it and a short one that ends at its border: the pane covers both lines; the
+    edge pixels of a chair back in front of it (net 1.5 m) stay out."""
+    from mmfusion.fuse.planes import Pane, grow_pane
+
+    net = np.full((H, W), 6.0, np.float32)
+    net[60:150, 200:260] = 1.5  # a chair back
+    edges = np.zeros((H, W), bool)
+    edges[89:92, 20:150] = True     # a line inside the pane
+    edges[120:123, 150:200] = True  # a line running into the chair
+    edges[58:62, 198:262] = True    # the chair's top edge
+    smp, _ = _samples(net.astype(np.float64))
+    seeds = np.flatnonzero(smp.uv[:, 0] < 100)
+    pane = Pane(np.array([0.0, 0.0, 1.0]), 3.5, seeds, 0.9, 3.5)
+    mm = np.full((H, W), np.nan, np.float32)
+    rays = CAM.pixel_rays().astype(np.float32)
+    mask, _ = grow_pane(pane, smp, rays, net, mm, edges, 0.05)
+    assert mask[89:92, 20:150].all()
+    assert mask[120:123, 150:198].all()
+    assert not mask[net < 2.0].any()

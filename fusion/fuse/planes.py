@@ -176,14 +176,27 @@ def grow_pane(pane: Pane, samples: DepthSamples, rays: np.ndarray, net_depth: np
     mm_far |= _sidelobe_footprints(pane, samples, mm_depth.shape)
     if lit is not None:
         mm_far |= lit >= 0.5
-    cand = np.isfinite(dp) & net_far & mm_far & ~edges
+    behind = np.isfinite(dp) & net_far & mm_far
+    cand = behind & ~edges
     n_lab, lab = cv2.connectedComponents(cand.astype(np.uint8), connectivity=4)
     seeds = sample_image(lab, samples.uv[pane.seeds])
     keep = np.unique(seeds[seeds > 0])
     mask = np.isin(lab, keep) if keep.size else np.zeros_like(cand)
     if fill_holes and keep.size:
         mask |= _inside_hull(mask, lab, n_lab)
+    if keep.size:
+        # an edge line drawn on the pane itself (a reflection, a sticker's outline) splits
+        # nothing: its pixels join where the pane closes over them and both sensors see
+        # beyond the plane there too
+        disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * EDGE_CLOSE_PX + 1,) * 2)
+        closed = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_CLOSE, disk) > 0
+        mask |= closed & edges & behind
     return mask, dp
+
+
+EDGE_CLOSE_PX = 3
+"""Radius of the closing [px] that lets a pane cover the thin edge lines inside it (the
+edges are dilated by one pixel, so a one-pixel line is three wide)."""
 
 
 HULL_SHARE = 0.9
