@@ -39,6 +39,22 @@ def splat(shape: tuple[int, int], uv: np.ndarray, values: np.ndarray, weights: n
     return num, den
 
 
+def _coarse_grid(shape: tuple[int, int], sigma_px: float) -> tuple[int, tuple[int, int], float]:
+    """``(f, (hc, wc), sigma_c)``: the coarsening factor (the integer part of sigma / 2,
+    1 to 4), the coarse grid's shape and the Gaussian's std on it [coarse cells]."""
+    f = int(np.clip(sigma_px // 2, 1, 4))
+    return f, (-(-shape[0] // f), -(-shape[1] // f)), sigma_px / f
+
+
+def _coarse_sums(coarse: tuple[int, int], f: int, sigma_c: float, uv, values, weights
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """``(blur(w v), blur(w))`` on the coarse grid, ``float32`` each: the samples splatted
+    at ``uv / f`` and blurred by a Gaussian of std ``sigma_c`` coarse cells."""
+    num, den = splat(coarse, uv / f, values, weights)
+    return tuple(cv2.GaussianBlur(a.astype(np.float32), (0, 0), sigma_c, borderType=cv2.BORDER_REFLECT)
+                 for a in (num, den))
+
+
 def normalized_blur(shape, uv, values, weights, sigma_px: float
                     ) -> tuple[np.ndarray, np.ndarray]:
     """Dense ``[H, W] float32`` weighted local mean of the samples (NaN where no weight
@@ -49,13 +65,9 @@ def normalized_blur(shape, uv, values, weights, sigma_px: float
     integer part of sigma / 2, 1 to 4) and resized back bilinearly: the Gaussian is
     then at least 2 coarse cells wide, so the coarse grid resolves it."""
     h, w = shape
-    f = int(np.clip(sigma_px // 2, 1, 4))
-    hc, wc = -(-h // f), -(-w // f)
+    f, (hc, wc), sc = _coarse_grid(shape, sigma_px)
     ok = np.isfinite(values) & np.isfinite(weights) & (weights > 0)
-    num, den = splat((hc, wc), uv[ok] / f, values[ok], weights[ok])
-    sc = sigma_px / f
-    num = cv2.GaussianBlur(num.astype(np.float32), (0, 0), sc, borderType=cv2.BORDER_REFLECT)
-    den = cv2.GaussianBlur(den.astype(np.float32), (0, 0), sc, borderType=cv2.BORDER_REFLECT)
+    num, den = _coarse_sums((hc, wc), f, sc, uv[ok], values[ok], weights[ok])
     if f > 1:
         # coarse cell centres sit at (i + 1/2) f, cv2.resize's own convention
         num = cv2.resize(num, (wc * f, hc * f), interpolation=cv2.INTER_LINEAR)[:h, :w]
@@ -120,9 +132,7 @@ def guided_blur_by_depth(shape, uv, values, weights, sigma_px: float, guide_log:
     hi = min(float(np.max(g[fin])), float(np.max(gk)) + 4.0 * sigma_log)
     fin &= (g >= lo) & (g <= hi)
     n = int(np.ceil(max(hi - lo, 0.0) / sigma_log)) + 2
-    f = int(np.clip(sigma_px // 2, 1, 4))
-    hc, wc = -(-h // f), -(-w // f)
-    sc = sigma_px / f
+    f, (hc, wc), sc = _coarse_grid(shape, sigma_px)
     tile = hc + 2  # one replicated row above and below each level, so remap does not bleed
     num = np.zeros((n * tile, wc), np.float32)
     den = np.zeros((n * tile, wc), np.float32)
@@ -130,9 +140,7 @@ def guided_blur_by_depth(shape, uv, values, weights, sigma_px: float, guide_log:
         wb = weights * np.exp(-0.5 * ((gk - (lo + b * sigma_log)) / sigma_log) ** 2)
         if not np.any(wb > 1e-6):
             continue
-        nb, db = splat((hc, wc), uv / f, values, wb)
-        for src, dst in ((nb, num), (db, den)):
-            blur = cv2.GaussianBlur(src.astype(np.float32), (0, 0), sc, borderType=cv2.BORDER_REFLECT)
+        for blur, dst in zip(_coarse_sums((hc, wc), f, sc, uv, values, wb), (num, den), strict=True):
             dst[b * tile + 1:(b + 1) * tile - 1] = blur
             dst[b * tile] = blur[0]
             dst[(b + 1) * tile - 1] = blur[-1]
