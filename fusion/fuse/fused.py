@@ -22,8 +22,8 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
    convolution at half a beam spacing and made edge-aware by the guided filter.
 5. Panes (:mod:`mmfusion.fuse.planes`): confident seen-through returns (against the
    aligned net and, for a metric net, its own scale) grouped by range define a pane's
-   plane (one specular point seen through main lobe and sidelobes; normal = the group's
-   mean direction); it is kept when upright (world up known) and seen only head-on
+   plane (one specular point seen through main lobe and sidelobes; normal = the mean
+   direction of the group and of the confident same-range returns connected to it); it is kept when upright (world up known) and seen only head-on
    (specular), and extended over the connected region where net and mmWave both see
    farther (mmWave within a footprint; the net alone where the image is lit), bounded
    by image edges (and, with ``pane_holes``, the pieces of it inside
@@ -291,7 +291,8 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
         rays = _pixel_rays(inputs.camera)
         edges = image_edges(gray, lit) if gray is not None else np.zeros((h, w), bool)
         strong = pane_seed & (conf >= o["pane_confidence"])
-        for pane in panes_from_seeds(smp, strong, smp.origin_m):
+        pool = okk & (conf >= o["pane_confidence"])
+        for pane in panes_from_seeds(smp, strong, smp.origin_m, pool):
             if not (is_upright(pane, inputs.up) and is_specular(pane, smp) and is_head_on(pane, smp)):
                 continue
             mask, dp = grow_pane(pane, smp, rays, net_far_ref, mm, edges, o["plane_rel_tol"],

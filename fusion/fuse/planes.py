@@ -16,12 +16,16 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy.spatial import cKDTree
 
 from mmfusion.fuse.align import DepthSamples, sample_image
 
 RANGE_TOL = (0.03, 0.01)
 """Seeds whose ranges differ by less than max(3 cm, 1 % of the range) see one specular
 point [m, 1]."""
+NORMAL_CONE_DEG = 30.0
+"""A pane's normal is the mean direction of the confident returns at its range that are
+connected to its seeds, within this angle of the seeds' mean direction [deg]."""
 PANE_MIN_SEEDS = 3
 """A specular point is seen by every beam whose footprint holds it, so a real head-on
 pane return shows in several neighbouring beams at one range; fewer seeds are ignored."""
@@ -56,8 +60,8 @@ class Pane:
         return np.where(ok, t * rays[..., 2], np.float32(np.nan)).astype(np.float32)
 
 
-def panes_from_seeds(samples: DepthSamples, seed: np.ndarray, origin_m: np.ndarray
-                     ) -> list[Pane]:
+def panes_from_seeds(samples: DepthSamples, seed: np.ndarray, origin_m: np.ndarray,
+                     pool: np.ndarray | None = None) -> list[Pane]:
     """Group seed samples (``[K] bool``: transparent, confident returns) into panes.
 
     A smooth pane returns one specular point, at the perpendicular distance rho_perp from
@@ -67,7 +71,10 @@ def panes_from_seeds(samples: DepthSamples, seed: np.ndarray, origin_m: np.ndarr
     range is within :data:`RANGE_TOL` of rho. A group of at least :data:`PANE_MIN_SEEDS`
     is a pane; its normal is the members' confidence-weighted mean direction (sidelobe
     detections lie symmetrically around the main lobe), rho_perp the members' shortest
-    range.
+    range. With ``pool`` (``[K] bool``, the confident returns in any light), the normal is
+    then the mean direction of the members and of the pool's returns at the same range
+    within :data:`NORMAL_CONE_DEG` that connect to them (:func:`_same_range_around`), so
+    seeds missing on one side (a lit reflection in a dark frame) do not tilt it.
     """
     idx = np.flatnonzero(seed)
     order = idx[np.lexsort((samples.range_m[idx], -samples.confidence[idx]))]
@@ -85,10 +92,41 @@ def panes_from_seeds(samples: DepthSamples, seed: np.ndarray, origin_m: np.ndarr
         wts = samples.confidence[members][:, None]
         n = np.sum(wts * samples.directions[members], axis=0)
         n /= np.linalg.norm(n)
+        if pool is not None:
+            near = _same_range_around(samples, members, pool & (np.abs(samples.range_m - rho) <= tol)
+                                      & (samples.directions @ n >= np.cos(np.deg2rad(NORMAL_CONE_DEG))))
+            n = np.sum(samples.confidence[near][:, None] * samples.directions[near], axis=0)
+            n /= np.linalg.norm(n)
         rho = float(np.min(samples.range_m[members]))
         c = float(n @ origin_m + rho)  # n . X = n . o + rho_perp
         panes.append(Pane(n, c, members, float(samples.confidence[members].mean()), rho))
     return panes
+
+
+def _same_range_around(samples: DepthSamples, members: np.ndarray, cand: np.ndarray
+                       ) -> np.ndarray:
+    """``[K] bool``: the seed ``members`` and every candidate (``[K] bool``) connected to
+    them through candidates less than 1.5 beam spacings apart (in direction): the
+    specular point seen by the neighbouring beams, whatever the light there, but not a
+    same-range ring on the floor elsewhere in the view."""
+    out = np.zeros(samples.k, dtype=bool)
+    out[members] = True
+    idx = np.flatnonzero(cand & ~out)
+    if not idx.size:
+        return out
+    d = samples.directions
+    step = 1.5 * float(np.median(cKDTree(d).query(d, k=2)[0][:, 1]))
+    tree = cKDTree(d[idx])
+    frontier = np.flatnonzero(out)
+    taken = np.zeros(idx.size, dtype=bool)
+    while frontier.size:
+        hit = np.unique(np.concatenate([np.asarray(h, dtype=np.int64) for h in
+                                        tree.query_ball_point(d[frontier], step)]))
+        hit = hit[~taken[hit]]
+        taken[hit] = True
+        frontier = idx[hit]
+        out[frontier] = True
+    return out
 
 
 CONE_DEG = 10.0
