@@ -23,8 +23,9 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
 5. Panes (:mod:`mmfusion.fuse.planes`): confident seen-through returns (against the
    aligned net and, for a metric net, its own scale) grouped by range define a pane's
    plane (one specular point seen through main lobe and sidelobes; normal = the mean
-   direction of the group and of the confident same-range returns connected to it); it is kept when upright (world up known) and seen only head-on
-   (specular), and extended over the connected region where net and mmWave both see
+   direction of the group and of the confident same-range returns connected to it);
+   it is kept when upright (world up known) and seen only head-on (specular), and
+   extended over the connected region where net and mmWave both see
    farther (mmWave within a footprint; the net alone where the image is lit), bounded
    by image edges (and, with ``pane_holes``, the pieces of it inside
    that region's convex hull that furniture cut off). The beam aimed along the normal
