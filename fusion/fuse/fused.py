@@ -34,6 +34,12 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
    sees beyond the plane on most of the region, and the net only vetoes where its
    aligned depth is clearly nearer than the plane.
 
+6. The floor (:mod:`mmfusion.fuse.floor`, when up is known): the net's lowest horizontal
+   surface where the image is lit, at the height an upper quantile of mmWave's returns
+   there gives (returns that read too near lie above the floor), kept where mmWave sees
+   the floor within two footprints; off panes and seen-through regions. It joins the
+   ``plane`` source.
+
 The output depth is the reliability-weighted blend of the RGB and mmWave depths, the
 plane's depth on panes; the source map says which dominated each pixel.
 """
@@ -48,6 +54,7 @@ import numpy as np
 
 from mmfusion.errors import InputError
 from mmfusion.fuse.align import DepthSamples, footprints_px, sample_image
+from mmfusion.fuse.floor import floor_plane
 from mmfusion.fuse.masks import ramp, rgb_lit
 from mmfusion.fuse.planes import grow_pane, image_edges, is_head_on, is_specular, is_upright, panes_from_seeds
 from mmfusion.fuse.scale_fit import check_kind, fit_ls, fit_robust, target, to_depth
@@ -76,6 +83,7 @@ FUSED_DEFAULTS: dict = {
     "depth_guide": True,
     "depth_sigma_log": 0.1,
     "pane_holes": True,
+    "floor_plane": True,
 }
 """Options of the ``fused`` fuser (see the module docstring; docs/fusion.md)."""
 
@@ -304,6 +312,15 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
             plane |= mask
             plane_depth[mask] = dp[mask]
             plane_conf[mask] = pane.confidence
+
+    # 6. the floor: a horizontal plane at the height mmWave's floor returns give
+    if o["floor_plane"] and inputs.camera is not None:
+        fl = floor_plane(aligned, _pixel_rays(inputs.camera), inputs.up, lit, smp, beam_r)
+        if fl is not None:
+            on = fl.mask & ~plane & ~transparent
+            plane |= on
+            plane_depth[on] = fl.depth_m[on]
+            plane_conf[on] = fl.confidence
 
     # blend
     mm_f = np.where(np.isfinite(mm), mm, rgb_depth)

@@ -1,0 +1,122 @@
+"""The floor: a horizontal plane whose height below the camera comes from mmWave.
+
+An AR headset knows which way is up (its IMU; ``up`` in :class:`FusionInputs`), and a
+floor is the lowest horizontal surface in view. The net draws the floor's extent and
+shape well where the image is lit, but its scale there is only as good as its alignment;
+mmWave measures range, but it sees a floor at grazing incidence, where a beam's
+strongest return is often a chair or table leg in its footprint, so many floor beams read
+too near. A return that reads too near puts its point *above* the floor along the beam,
+never below it (nothing lies under the floor), so an upper quantile of the heights of
+the returns inside the net's floor region is the floor's height.
+
+:func:`floor_plane`:
+
+1. heights y(p) = -(P(p) . up) of the aligned net's 3-D points below the camera [m] and
+   the surface normals (gradients of P on a grid :data:`NORMAL_STEP_PX` apart);
+2. the net's floor: lit pixels whose normal is within :data:`HORIZONTAL_DEG` of up and
+   which lie at least :data:`MIN_DROP_M` below the camera; its height h_net is the median
+   of those lowest (above 0.9 x their 95th percentile: the lowest horizontal surface, not
+   a table top); the region is the lit pixels within max(5 cm, 5 %) of h_net;
+3. the floor's height h = the :data:`HEIGHT_QUANTILE` quantile of the heights of the
+   mmWave returns inside that region (at least :data:`MIN_RETURNS`);
+4. kept where a return that sees the floor (height within max(3 cm, 2 %) of h) lies
+   within :data:`SUPPORT_BEAMS` footprint radii, in connected pieces of at least
+   :data:`MIN_PIECE` of the image: the floor is where mmWave itself sees it;
+5. its depth along each pixel's ray: z = h / (-(r . up)) r_z.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from mmfusion.fuse.align import DepthSamples, sample_image
+
+NORMAL_STEP_PX = 4
+"""Grid spacing of the surface normals [px]."""
+HORIZONTAL_DEG = 15.0
+"""A floor pixel's normal lies within this angle of up [deg]."""
+MIN_DROP_M = 0.3
+"""The floor lies at least this far below the camera [m]."""
+HEIGHT_QUANTILE = 75.0
+"""Quantile [%] of the returns' heights in the floor region that is the floor's height
+(returns that read too near lie above it)."""
+MIN_RETURNS = 10
+"""Fewest mmWave returns in the net's floor region for a floor."""
+SUPPORT_BEAMS = 2.0
+"""A floor pixel has a floor-seeing return within this many footprint radii."""
+MIN_PIECE = 0.005
+"""Smallest connected piece of floor kept [share of the image's pixels]."""
+
+
+@dataclass(frozen=True)
+class Floor:
+    """The floor found in one frame: ``mask`` and ``depth_m`` ``[H, W]`` (camera z [m],
+    NaN off the mask), ``height_m`` below the camera [m], ``confidence`` in [0, 1] (the
+    mean confidence of the floor-seeing returns)."""
+
+    mask: np.ndarray
+    depth_m: np.ndarray
+    height_m: float
+    confidence: float
+
+
+def normals(points: np.ndarray, step: int = NORMAL_STEP_PX) -> np.ndarray:
+    """``[H, W, 3]`` unit normals of the surface of ``points`` ``[H, W, 3]`` [m] (box
+    averaged and differenced on a grid ``step`` px apart, nearest back to full size)."""
+    h, w = points.shape[:2]
+    p = cv2.blur(points.astype(np.float32), (step, step))[step // 2::step, step // 2::step]
+    n = np.cross(np.gradient(p, axis=1), np.gradient(p, axis=0))
+    n /= np.linalg.norm(n, axis=-1, keepdims=True) + 1e-12
+    return cv2.resize(n, (w, h), interpolation=cv2.INTER_NEAREST)
+
+
+def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
+                samples: DepthSamples, beam_r: float) -> Floor | None:
+    """The floor (module docstring) from the aligned net depth ``[H, W]`` [m], the unit
+    pixel rays ``[H, W, 3]``, up (camera frame), the lit map ``[H, W]`` in [0, 1] and the
+    mmWave returns; None when there is none (no up, too few floor pixels or returns)."""
+    if up is None or samples.k == 0:
+        return None
+    u = np.asarray(up, dtype=np.float64)
+    u = (u / np.linalg.norm(u)).astype(np.float32)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        pts = (aligned / rays[..., 2])[..., None] * rays
+    y = -(pts @ u)
+    horizontal = np.abs(np.nan_to_num(normals(np.nan_to_num(pts))) @ u) > np.cos(np.deg2rad(HORIZONTAL_DEG))
+    lit_px = lit >= 0.5
+    with np.errstate(invalid="ignore"):
+        cand = horizontal & lit_px & (y > MIN_DROP_M)
+    if cand.sum() < MIN_PIECE * cand.size:
+        return None
+    yc = y[cand]
+    h_net = float(np.median(yc[yc > 0.9 * np.percentile(yc, 95)]))
+    with np.errstate(invalid="ignore"):
+        region = lit_px & (np.abs(y - h_net) < max(0.05, 0.05 * h_net))
+    y_k = -(samples.points_m @ u.astype(np.float64))
+    inside = sample_image(region.astype(np.uint8), samples.uv) > 0
+    if inside.sum() < MIN_RETURNS:
+        return None
+    h = float(np.percentile(y_k[inside], HEIGHT_QUANTILE))
+    sees = np.abs(y_k - h) < max(0.03, 0.02 * h)
+    support = np.zeros(region.shape, np.uint8)
+    hh, ww = region.shape
+    j = np.clip(samples.uv[sees, 0].astype(np.int64), 0, ww - 1)
+    i = np.clip(samples.uv[sees, 1].astype(np.int64), 0, hh - 1)
+    support[i, j] = 1
+    r = max(1, int(round(SUPPORT_BEAMS * beam_r)))
+    support = cv2.dilate(support, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+    down = -(rays @ u)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        depth = np.where(down > 1e-3, h / down * rays[..., 2], np.nan).astype(np.float32)
+    mask = region & (support > 0) & np.isfinite(depth)
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=4)
+    big = stats[:, cv2.CC_STAT_AREA] >= MIN_PIECE * mask.size
+    big[0] = False
+    mask = big[lab]
+    if not mask.any():
+        return None
+    return Floor(mask, np.where(mask, depth, np.nan).astype(np.float32), h,
+                 float(np.mean(samples.confidence[sees])))

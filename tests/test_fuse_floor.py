@@ -1,0 +1,98 @@
+"""The floor plane (mmfusion.fuse.floor) on a synthetic room with known truth: the floor
+1.2 m below the camera, a back wall at 6 m, a box face at 3 m; half of the floor's
+mmWave returns read the nearer floor in their beam's skirt (too near, as a grazing
+floor's beams do)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from mmfusion.fuse.align import align_ranges
+from mmfusion.fuse.floor import floor_plane
+from mmfusion.fuse.fused import SOURCE, fuse_depth
+from tests.test_fusers import CAM, H, W, _drift, _inputs, _rgb, _samples, _scene
+
+UP = np.array([0.0, -1.0, 0.0])  # camera frame: y points down
+FLOOR_Y = 1.2
+
+
+def _room_with_table():
+    """The test room plus a table top 0.5 m below the camera over a patch of the image
+    (a horizontal surface that is not the floor)."""
+    depth, oid = _scene()
+    rays = CAM.pixel_rays()
+    top = np.zeros((H, W), bool)
+    top[100:125, 30:130] = True
+    z_top = 0.5 / np.where(rays[..., 1] > 1e-3, rays[..., 1], np.nan) * rays[..., 2]
+    top &= np.isfinite(z_top) & (z_top < depth)
+    depth[top], oid[top] = z_top[top], 3
+    return depth, oid
+
+
+def _contaminated(depth, oid, share=0.5, seed=1, below_px=12):
+    """Samples of the depth map where ``share`` of the floor's beams read the range of the
+    floor ``below_px`` lower in the image (the nearer floor in the beam's lower skirt)."""
+    smp, dirs = _samples(depth, noise=0.005)
+    rng = np.random.default_rng(seed)
+    j = smp.uv[:, 0].astype(int)
+    i = smp.uv[:, 1].astype(int)
+    on_floor = oid[i, j] == 1
+    near = on_floor & (rng.random(smp.k) < share)
+    i2 = np.clip(i + below_px, 0, H - 1)
+    rho_near = depth[i2, j] / CAM.pixel_rays()[i2, j, 2]
+    rho = np.where(near, np.minimum(rho_near, smp.range_m), smp.range_m)
+    return align_ranges(rho, smp.directions, np.zeros(3), CAM, np.full(smp.k, 0.9)), on_floor
+
+
+def _floor_pixels(oid):
+    return oid == 1
+
+
+def test_floor_height_from_the_upper_quantile_of_the_returns():
+    """Half the floor's returns read too near; the floor's height is still 1.2 m within
+    2 cm, its depth within 1 % of the truth on the floor, and the table top (a higher
+    horizontal surface) is not taken for it."""
+    depth, oid = _room_with_table()
+    smp, _ = _contaminated(depth, oid)
+    lit = np.ones((H, W), np.float32)
+    fl = floor_plane(depth.astype(np.float32), CAM.pixel_rays().astype(np.float32), UP, lit, smp, 4.0)
+    assert fl is not None
+    assert abs(fl.height_m - FLOOR_Y) < 0.02, fl.height_m
+    floor = _floor_pixels(oid)
+    assert np.mean(fl.mask[floor]) > 0.8
+    assert not fl.mask[oid == 3].any()  # the table top
+    rel = np.abs(fl.depth_m[fl.mask] - depth[fl.mask]) / depth[fl.mask]
+    assert np.percentile(rel, 95) < 0.01
+
+
+def test_no_floor_without_up_or_in_the_dark():
+    depth, oid = _scene()
+    smp, _ = _contaminated(depth, oid)
+    rays = CAM.pixel_rays().astype(np.float32)
+    assert floor_plane(depth.astype(np.float32), rays, None, np.ones((H, W)), smp, 4.0) is None
+    assert floor_plane(depth.astype(np.float32), rays, UP, np.zeros((H, W)), smp, 4.0) is None
+
+
+def test_fused_floor_fixes_the_near_floor_returns():
+    """A net with a drifting scale and mmWave floor returns half too near: with the floor
+    plane the fused floor's AbsRel is under 2 % and it is marked ``plane``; without it
+    (``floor_plane`` off) the same inputs give over 3.5 % (the local scale follows the
+    near returns)."""
+    depth, oid = _scene()
+    smp, _ = _contaminated(depth, oid)
+    net = 0.8 * depth * _drift() + 0.3
+    inp = _inputs(net, _rgb(oid), smp)
+    inp = dataclasses.replace(inp, up=UP)
+    floor = _floor_pixels(oid)
+    det = fuse_depth(inp)
+    off = fuse_depth(inp, {"floor_plane": False})
+    err = np.mean(np.abs(det.fused.depth[floor] - depth[floor]) / depth[floor])
+    err_off = np.mean(np.abs(off.fused.depth[floor] - depth[floor]) / depth[floor])
+    assert err < 0.02, err
+    assert err_off > 0.035, err_off
+    assert np.mean(det.fused.source[floor] == SOURCE["plane"]) > 0.8
+    # no up: no floor, the same map as with the option off
+    no_up = fuse_depth(dataclasses.replace(inp, up=None))
+    np.testing.assert_array_equal(no_up.fused.depth, off.fused.depth)
