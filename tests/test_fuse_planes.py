@@ -252,3 +252,30 @@ def test_edge_lines_drawn_on_a_pane_join_it():
     assert mask[89:92, 20:150].all()
     assert mask[120:123, 150:198].all()
     assert not mask[net < 2.0].any()
+
+
+def test_a_reflection_the_net_sees_on_the_pane_joins_it():
+    """A pane z = 3.5 m over the whole view, a wall at 6 m behind it; a lit reflection
+    in the glass, where the net sees a surface at the pane's own depth (3.55 m, within
+    5 %), inside the pane: it joins the pane when the image is lit, not in the dark; a
+    box at 3.4 m outside the pane's region (beyond its hull, past an image edge) does
+    not join, although it too is within 5 % of the plane."""
+    from mmfusion.fuse.planes import Pane, grow_pane
+
+    net = np.full((H, W), 6.0, np.float32)
+    net[40:80, 60:200] = 3.55   # the reflection, inside the pane
+    net[:, 260:] = 1.0          # a wall piece in front, the pane ends at u = 260
+    net[60:120, 280:310] = 3.4  # a box in front of that wall piece, near the plane
+    edges = np.zeros((H, W), bool)
+    edges[:, 258:262] = True
+    smp, _ = _samples(net.astype(np.float64))
+    seeds = np.flatnonzero(smp.uv[:, 0] < 40)
+    pane = Pane(np.array([0.0, 0.0, 1.0]), 3.5, seeds, 0.9, 3.5)
+    mm = np.full((H, W), np.nan, np.float32)
+    rays = CAM.pixel_rays().astype(np.float32)
+    lit, _ = grow_pane(pane, smp, rays, net, mm, edges, 0.05, lit=np.ones((H, W), np.float32))
+    dark, _ = grow_pane(pane, smp, rays, net, mm, edges, 0.05, lit=np.zeros((H, W), np.float32))
+    assert lit[40:80, 60:200].all()
+    assert not dark[40:80, 60:200].any()
+    assert not lit[60:120, 280:310].any() and not lit[:, 262:].any()
+    assert lit[:, :60].all()

@@ -200,7 +200,9 @@ def grow_pane(pane: Pane, samples: DepthSamples, rays: np.ndarray, net_depth: np
     beams that report the pane's range rho_perp (the specular point seen through a
     sidelobe, placed nearer than the plane along the beam). The region is the union of
     the candidate components that hold a seed, and with ``fill_holes`` the candidate
-    components inside that region's convex hull (:func:`_inside_hull`).
+    components inside that region's convex hull (:func:`_inside_hull`). Last, lit pixels
+    inside that hull where the net sees a surface on the plane itself (within
+    ``rel_tol``: a reflection in the glass, the pane's frame) join.
     """
     dp = pane.depth_along(rays)
     far = dp * (1.0 + rel_tol)
@@ -229,6 +231,12 @@ def grow_pane(pane: Pane, samples: DepthSamples, rays: np.ndarray, net_depth: np
         disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * EDGE_CLOSE_PX + 1,) * 2)
         closed = cv2.morphologyEx(mask.astype(np.uint8), cv2.MORPH_CLOSE, disk) > 0
         mask |= closed & edges & behind
+        if lit is not None:
+            # where the lit net sees a surface on the plane itself (a reflection in the
+            # glass, the pane's own frame) inside the pane's hull, it is the pane
+            with np.errstate(invalid="ignore"):
+                on_plane = (lit >= 0.5) & (np.abs(net_depth - dp) <= rel_tol * dp) & ~edges
+            mask |= on_plane & (_hull(mask) > 0)
     return mask, dp
 
 
@@ -242,14 +250,19 @@ HULL_SHARE = 0.9
 pane's seeded region for the component to join the pane."""
 
 
+def _hull(mask: np.ndarray) -> np.ndarray:
+    """``[H, W] uint8``: 1 inside the convex hull of the (non-empty) ``mask``."""
+    hull = np.zeros(mask.shape, np.uint8)
+    cv2.fillConvexPoly(hull, cv2.convexHull(cv2.findNonZero(mask.astype(np.uint8))), 1)
+    return hull
+
+
 def _inside_hull(mask: np.ndarray, lab: np.ndarray, n_lab: int) -> np.ndarray:
     """``[H, W] bool``: the candidate components (labels ``lab``) lying inside the
     convex hull of ``mask``. A pane is a convex plane piece, so its image is convex; the
     furniture in front of it cuts it into pieces, and a piece between two chairs where
     both sensors see beyond the plane is the same pane, not connected in the image."""
-    pts = cv2.findNonZero(mask.astype(np.uint8))
-    hull = np.zeros(mask.shape, np.uint8)
-    cv2.fillConvexPoly(hull, cv2.convexHull(pts), 1)
+    hull = _hull(mask)
     inside = np.bincount(lab.reshape(-1), weights=hull.reshape(-1).astype(np.float64), minlength=n_lab)
     total = np.bincount(lab.reshape(-1), minlength=n_lab).astype(np.float64)
     join = inside >= HULL_SHARE * np.maximum(total, 1)
