@@ -37,7 +37,7 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
 6. The floor (:mod:`mmfusion.fuse.floor`, when up is known): the net's lowest horizontal
    surface where the image is lit, at the height an upper quantile of mmWave's returns
    there gives (returns that read too near lie above the floor), kept where mmWave sees
-   the floor within two footprints; off panes and seen-through regions. It joins the
+   the floor within two footprints; off panes. It joins the
    ``plane`` source.
 
 The output depth is the reliability-weighted blend of the RGB and mmWave depths, the
@@ -317,7 +317,7 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     if o["floor_plane"] and inputs.camera is not None:
         fl = floor_plane(aligned, _pixel_rays(inputs.camera), inputs.up, lit, smp, beam_r)
         if fl is not None:
-            on = fl.mask & ~plane & ~transparent
+            on = fl.mask & ~plane
             plane |= on
             plane_depth[on] = fl.depth_m[on]
             plane_conf[on] = fl.confidence
