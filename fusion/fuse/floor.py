@@ -33,6 +33,7 @@ import cv2
 import numpy as np
 
 from mmfusion.fuse.align import DepthSamples, sample_image
+from mmfusion.fuse.spread import splat
 
 NORMAL_STEP_PX = 4
 """Grid spacing of the surface normals [px]."""
@@ -101,11 +102,8 @@ def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
         return None
     h = float(np.percentile(y_k[inside], HEIGHT_QUANTILE))
     sees = np.abs(y_k - h) < max(0.03, 0.02 * h)
-    support = np.zeros(region.shape, np.uint8)
-    hh, ww = region.shape
-    j = np.clip(samples.uv[sees, 0].astype(np.int64), 0, ww - 1)
-    i = np.clip(samples.uv[sees, 1].astype(np.int64), 0, hh - 1)
-    support[i, j] = 1
+    ones = np.ones(int(sees.sum()))
+    support = (splat(region.shape, samples.uv[sees], ones, ones)[1] > 0).astype(np.uint8)
     r = max(1, int(round(SUPPORT_BEAMS * beam_r)))
     support = cv2.dilate(support, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
     down = -(rays @ u)
