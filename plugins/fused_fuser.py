@@ -1,6 +1,7 @@
 """Built-in fuser ``fused``: RGB net shape with mmWave metric scale, mmWave where the
-image is dark, noisy, transparent or inconsistent, and panes from head-on specular
-returns (algorithm: :mod:`mmfusion.fuse.fused`; docs/fusion.md)."""
+image is dark, noisy, transparent or inconsistent, panes from head-on specular returns
+and the floor at the height mmWave's floor returns give (algorithm:
+:mod:`mmfusion.fuse.fused`; docs/fusion.md)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from mmfusion.plugin_api import Fuser, InputError
 
 
 class FusedFuser(Fuser):
-    """Robust global + edge-aware local alignment, RGB-reliability masks, pane planes."""
+    """Robust global + edge-aware local alignment, RGB-reliability masks, pane and floor planes."""
 
     name = "fused"
     needs_rgb = True
