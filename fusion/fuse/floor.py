@@ -101,6 +101,8 @@ def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
     if inside.sum() < MIN_RETURNS:
         return None
     h = float(np.percentile(y_k[inside], HEIGHT_QUANTILE))
+    if not h > MIN_DROP_M:  # the returns there do not lie below the camera: no floor
+        return None
     sees = np.abs(y_k - h) < max(0.03, 0.02 * h)
     ones = np.ones(int(sees.sum()))
     support = (splat(region.shape, samples.uv[sees], ones, ones)[1] > 0).astype(np.uint8)
@@ -110,7 +112,7 @@ def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
     with np.errstate(invalid="ignore", divide="ignore"):
         depth = np.where(down > 1e-3, h / down * rays[..., 2], np.nan).astype(np.float32)
     mask = region & (support > 0) & np.isfinite(depth)
-    n, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=4)
+    _, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=4)
     big = stats[:, cv2.CC_STAT_AREA] >= MIN_PIECE * mask.size
     big[0] = False
     mask = big[lab]
