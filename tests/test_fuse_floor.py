@@ -96,3 +96,26 @@ def test_fused_floor_fixes_the_near_floor_returns():
     # no up: no floor, the same map as with the option off
     no_up = fuse_depth(dataclasses.replace(inp, up=None))
     np.testing.assert_array_equal(no_up.fused.depth, off.fused.depth)
+
+
+def test_floor_under_a_rolled_and_pitched_head():
+    """The head rolled 12 deg and pitched 8 deg down: up in the camera frame is no longer
+    -y. A floor 1.6 m below the camera (along up) and a wall 7 m ahead; the height is
+    found along up within 2 cm and the floor's depth within 1 %."""
+    r, p = np.deg2rad(12.0), np.deg2rad(8.0)
+    roll = np.array([[np.cos(r), -np.sin(r), 0], [np.sin(r), np.cos(r), 0], [0, 0, 1]])
+    pitch = np.array([[1, 0, 0], [0, np.cos(p), -np.sin(p)], [0, np.sin(p), np.cos(p)]])
+    up = roll @ pitch @ UP
+    rays = CAM.pixel_rays()
+    down = -(rays @ up)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z_floor = np.where(down > 1e-3, 1.6 / down * rays[..., 2], np.inf)
+    depth = np.minimum(z_floor, 7.0)
+    oid = np.where(z_floor < 7.0, 1, 0)
+    smp, _ = _contaminated(depth, oid)
+    fl = floor_plane(depth.astype(np.float32), rays.astype(np.float32), up, np.ones((H, W)), smp, 4.0)
+    assert fl is not None
+    assert abs(fl.height_m - 1.6) < 0.02, fl.height_m
+    assert np.mean(fl.mask[oid == 1]) > 0.8
+    rel = np.abs(fl.depth_m[fl.mask] - depth[fl.mask]) / depth[fl.mask]
+    assert np.percentile(rel, 95) < 0.01
