@@ -33,6 +33,7 @@ import cv2
 import numpy as np
 
 from mmfusion.fuse.align import DepthSamples, sample_image
+from mmfusion.fuse.planes import plane_depth
 from mmfusion.fuse.spread import splat
 
 NORMAL_STEP_PX = 4
@@ -108,9 +109,7 @@ def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
     support = (splat(region.shape, samples.uv[sees], ones, ones)[1] > 0).astype(np.uint8)
     r = max(1, int(round(SUPPORT_BEAMS * beam_r)))
     support = cv2.dilate(support, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
-    down = -(rays @ u)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        depth = np.where(down > 1e-3, h / down * rays[..., 2], np.nan).astype(np.float32)
+    depth = plane_depth(rays, -u, h, min_cos=1e-3)  # the plane (-up) . X = h
     mask = region & (support > 0) & np.isfinite(depth)
     _, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=4)
     big = stats[:, cv2.CC_STAT_AREA] >= MIN_PIECE * mask.size

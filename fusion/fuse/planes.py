@@ -51,13 +51,21 @@ class Pane:
 
     def depth_along(self, rays: np.ndarray) -> np.ndarray:
         """Depth (camera z) [m] where unit rays ``[..., 3]`` from the camera centre meet
-        the plane; NaN where they do not (parallel or behind)."""
-        n = self.normal.astype(np.float32)
-        den = rays[..., 0] * n[0] + rays[..., 1] * n[1] + rays[..., 2] * n[2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.float32(self.offset_m) / den
-        ok = (den > 1e-6) & (t > 0)
-        return np.where(ok, t * rays[..., 2], np.float32(np.nan)).astype(np.float32)
+        the plane (:func:`plane_depth`)."""
+        return plane_depth(rays, self.normal, self.offset_m)
+
+
+def plane_depth(rays: np.ndarray, normal: np.ndarray, offset_m: float, min_cos: float = 1e-6
+                ) -> np.ndarray:
+    """``[...] float32`` depth (camera z) [m] where unit rays ``[..., 3]`` from the camera
+    centre meet the plane n . X = c (``normal`` n unit, ``offset_m`` c, camera frame);
+    NaN where they do not: behind the camera, or r . n <= ``min_cos`` (parallel)."""
+    n = np.asarray(normal, dtype=np.float32)
+    den = rays[..., 0] * n[0] + rays[..., 1] * n[1] + rays[..., 2] * n[2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.float32(offset_m) / den
+    ok = (den > min_cos) & (t > 0)
+    return np.where(ok, t * rays[..., 2], np.float32(np.nan)).astype(np.float32)
 
 
 def panes_from_seeds(samples: DepthSamples, seed: np.ndarray, origin_m: np.ndarray,
@@ -77,6 +85,7 @@ def panes_from_seeds(samples: DepthSamples, seed: np.ndarray, origin_m: np.ndarr
     seeds missing on one side (a lit reflection in a dark frame) do not tilt it.
     """
     idx = np.flatnonzero(seed)
+    step = _direction_step(samples) if pool is not None and idx.size else 0.0
     order = idx[np.lexsort((samples.range_m[idx], -samples.confidence[idx]))]
     left = np.array(order, dtype=np.int64)
     panes = []
@@ -94,7 +103,8 @@ def panes_from_seeds(samples: DepthSamples, seed: np.ndarray, origin_m: np.ndarr
         n /= np.linalg.norm(n)
         if pool is not None:
             near = _same_range_around(samples, members, pool & (np.abs(samples.range_m - rho) <= tol)
-                                      & (samples.directions @ n >= np.cos(np.deg2rad(NORMAL_CONE_DEG))))
+                                      & (samples.directions @ n >= np.cos(np.deg2rad(NORMAL_CONE_DEG))),
+                                      step)
             n = np.sum(samples.confidence[near][:, None] * samples.directions[near], axis=0)
             n /= np.linalg.norm(n)
         rho = float(np.min(samples.range_m[members]))
@@ -103,19 +113,26 @@ def panes_from_seeds(samples: DepthSamples, seed: np.ndarray, origin_m: np.ndarr
     return panes
 
 
-def _same_range_around(samples: DepthSamples, members: np.ndarray, cand: np.ndarray
-                       ) -> np.ndarray:
+def _direction_step(samples: DepthSamples) -> float:
+    """1.5 x the median angular spacing of the samples' beam directions (the chord to
+    each one's nearest neighbour) [rad]."""
+    d = samples.directions
+    return 1.5 * float(np.median(cKDTree(d).query(d, k=2)[0][:, 1])) if samples.k > 1 else 0.0
+
+
+def _same_range_around(samples: DepthSamples, members: np.ndarray, cand: np.ndarray,
+                       step: float) -> np.ndarray:
     """``[K] bool``: the seed ``members`` and every candidate (``[K] bool``) connected to
-    them through candidates less than 1.5 beam spacings apart (in direction): the
-    specular point seen by the neighbouring beams, whatever the light there, but not a
-    same-range ring on the floor elsewhere in the view."""
+    them through candidates less than ``step`` apart in direction
+    (:func:`_direction_step`: 1.5 beam spacings): the specular point seen by the
+    neighbouring beams, whatever the light there, but not a same-range ring on the
+    floor elsewhere in the view."""
     out = np.zeros(samples.k, dtype=bool)
     out[members] = True
     idx = np.flatnonzero(cand & ~out)
     if not idx.size:
         return out
     d = samples.directions
-    step = 1.5 * float(np.median(cKDTree(d).query(d, k=2)[0][:, 1]))
     tree = cKDTree(d[idx])
     frontier = np.flatnonzero(out)
     taken = np.zeros(idx.size, dtype=bool)
