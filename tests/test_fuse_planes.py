@@ -34,18 +34,24 @@ def test_sidelobe_returns_make_one_pane_with_the_true_normal():
     assert is_specular(p, smp2)
 
 
+def _specular_ring(max_deg):
+    """``(samples, plain samples, ranges, ring)``: the test room's beams, those within
+    ``max_deg`` of the normal (0, 0, 1) reporting the range 3.5 m of one specular point
+    (confidence 0.9; the rest 0.5), the room's own samples and the ranges used."""
+    depth, _ = _scene()
+    smp, _ = _samples(depth)
+    ring = np.degrees(np.arccos(np.clip(smp.directions[:, 2], -1, 1))) < max_deg
+    rho = np.where(ring, 3.5, smp.range_m)
+    return align_ranges(rho, smp.directions, np.zeros(3), CAM, np.where(ring, 0.9, 0.5)), smp, rho, ring
+
+
 def test_pane_normal_from_every_same_range_return_around_it():
     """A specular point on the normal (0, 0, 1) at 3.5 m, seen by the beams within 8 deg
     (symmetric around it); only the returns on one side are seeds (the other side lies
     in a lit reflection, say). The seeds' mean direction is tilted; the confident
     returns at the pane's range within the normal's cone (any lighting) put it back
     within 0.3 deg, and returns at other ranges in the pool do not pull it."""
-    depth, _ = _scene()
-    smp, _ = _samples(depth)
-    ang = np.degrees(np.arccos(np.clip(smp.directions[:, 2], -1, 1)))
-    ring = ang < 8.0
-    rho = np.where(ring, 3.5, smp.range_m)
-    smp2 = align_ranges(rho, smp.directions, np.zeros(3), CAM, np.where(ring, 0.9, 0.5))
+    smp2, _, _, ring = _specular_ring(8.0)
     seeds = ring & (smp2.directions[:, 0] > 0.02)
 
     def tilt(pool):
@@ -61,12 +67,7 @@ def test_head_on_beam_must_report_the_pane_range():
     """A pane whose normal beam reports rho_perp is head-on; when that one beam reports
     another range (the same-range returns lie on an arc, not around a specular point),
     it is not."""
-    depth, _ = _scene()
-    smp, _ = _samples(depth)
-    ang = np.degrees(np.arccos(np.clip(smp.directions[:, 2], -1, 1)))
-    ring = ang < 4.0
-    rho = np.where(ring, 3.5, smp.range_m)
-    good = align_ranges(rho, smp.directions, np.zeros(3), CAM, np.where(ring, 0.9, 0.5))
+    good, smp, rho, ring = _specular_ring(4.0)
     pane = panes_from_seeds(good, ring, np.zeros(3))[0]
     assert is_head_on(pane, good)
     k = int(np.argmax(good.directions @ pane.normal))
