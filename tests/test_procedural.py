@@ -173,3 +173,24 @@ def test_procedural_scene_names():
     spec = parse_spec({"fusers": ["mmwave"], "scenes": [{"name": "procedural:7"}]})
     assert [c.key for c in spec.cells()] == ["procedural-7__on__s0__mmwave"]
     assert scene_stem("procedural:7") == "procedural-7"
+
+
+def test_build_split_matches_room_by_room_renders_and_restores_the_variant(tmp_path):
+    """``build_split`` holds one Mitsuba variant over its rooms (for speed,
+    benchmarks/bench_room_data.py): the samples are bit-identical to rendering each room
+    alone, a second call keeps the complete shard, and the caller's variant is back."""
+    import mitsuba as mi
+
+    from mmfusion.vision.depth_data import DataSpec, build_split, load_split, render_sample
+
+    spec = DataSpec(width=48, height=27, spp=2)
+    alone = [render_sample(room_seed("val", 5, i), spec) for i in range(2)]
+    before = mi.variant()
+    paths = build_split(tmp_path, "val", 2, 5, spec)
+    assert mi.variant() == before
+    split = load_split(paths)
+    for key in ("rgb", "depth", "depth_nearest"):
+        np.testing.assert_array_equal(split[key], np.stack([a[key] for a in alone]), err_msg=key)
+    stamp = paths[0].stat().st_mtime_ns
+    assert build_split(tmp_path, "val", 2, 5, spec) == paths
+    assert paths[0].stat().st_mtime_ns == stamp

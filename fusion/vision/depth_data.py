@@ -85,8 +85,19 @@ def build_split(folder: Path, split: str, n: int, seed: int, spec: DataSpec,
                 progress: Callable[[int], None] | None = None) -> list[Path]:
     """Render the ``n`` samples of ``split`` into shards under ``folder`` (existing complete
     shards with the same rooms and size are kept). Returns the shard paths."""
+    from mmfusion.vision.mitsuba_scene import variant
+    from mmfusion.vision.render import RenderSettings
+
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
+    # one variant for the whole split: switching Mitsuba's variant away (to Sionna's) and
+    # back around every render made each room ~3x slower (the kernels are rebuilt)
+    with variant(RenderSettings().variant):
+        return _build_shards(folder, split, n, seed, spec, progress)
+
+
+def _build_shards(folder: Path, split: str, n: int, seed: int, spec: DataSpec,
+                  progress: Callable[[int], None] | None) -> list[Path]:
     paths = []
     for k in range((n + SHARD - 1) // SHARD):
         idx = range(k * SHARD, min(n, (k + 1) * SHARD))
