@@ -10,7 +10,13 @@ times in the order one-by-one, held, held, one-by-one (so that a drift of the ma
 load cancels), prints the wall time per room of each way and their ratio, all measured
 in one run, and checks that the samples are bit-identical both ways.
 
-Run: ``python benchmarks/bench_room_data.py [--rooms N]``
+With ``--workers W`` (> 1) it also times ``build_split`` (what ``train-depthnet
+--workers W`` runs) on 2 W shards of N rooms each, in one process and in W processes
+(four different sets of rooms in the order 1, W, W, 1; process start-up included), and
+checks that the same rooms give the same data both ways; every process then uses one
+Dr.Jit thread (``train-depthnet``'s default ``--threads 1``).
+
+Run: ``python benchmarks/bench_room_data.py [--rooms N] [--workers W]``
 """
 
 from __future__ import annotations
@@ -29,7 +35,8 @@ def main() -> int:
     from mmfusion.vision.render import RenderSettings
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rooms", type=int, default=6, help="rooms per pass")
+    ap.add_argument("--rooms", type=int, default=6, help="rooms per pass (and per shard)")
+    ap.add_argument("--workers", type=int, default=1, help="also time build_split with this many processes")
     args = ap.parse_args()
     n = max(1, args.rooms)
     spec = DataSpec(width=160, height=90, spp=8)
@@ -56,8 +63,40 @@ def main() -> int:
     print(f"one variant held over the rooms (as build_split does):         {held:.3f} s per room "
           f"(passes {', '.join(f'{t:.3f}' for t in per_room['held'])})")
     print(f"ratio held / room by room: {held / each:.2f}; samples identical: {same}")
+    if args.workers > 1:
+        same &= _workers(n, args.workers, spec)
     return 0 if same else 1
 
+
+def _workers(n: int, workers: int, spec) -> bool:
+    import tempfile
+    from pathlib import Path
+
+    import drjit
+    import numpy as np
+
+    import mmfusion.vision.depth_data as dd
+
+    drjit.set_thread_count(1)  # as train-depthnet's default --threads 1, in every process
+    dd.SHARD = n  # the main process cuts the shards; the workers are handed their seeds
+    rooms = 2 * workers * n
+    walls: dict[int, list[float]] = {1: [], workers: []}
+    same = True
+    with tempfile.TemporaryDirectory() as tmp:
+        # four different sets of rooms, in the order 1, W, W, 1 processes: Dr.Jit's kernel
+        # cache (shared by the processes) warms as rooms go by, and the order cancels that
+        for i, w in enumerate((1, workers, workers, 1)):
+            t0 = time.perf_counter()
+            dd.build_split(Path(tmp) / f"s{i}", "val", rooms, 10 + i, spec, workers=w, threads=1)
+            walls[w].append(time.perf_counter() - t0)
+        # and the same rooms both ways give the same data
+        a = dd.load_split(dd.build_split(Path(tmp) / "s0", "val", rooms, 10, spec))
+        b = dd.load_split(dd.build_split(Path(tmp) / "check", "val", rooms, 10, spec, workers=workers))
+        same = all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)
+    one, par = (statistics.mean(walls[w]) for w in (1, workers))
+    print(f"build_split, {rooms} rooms in shards of {n}, process start-up included: 1 process "
+          f"{one:.1f} s, {workers} processes {par:.1f} s (ratio {par / one:.2f}); same data: {same}")
+    return same
 
 if __name__ == "__main__":
     raise SystemExit(main())

@@ -246,7 +246,7 @@ def test_train_depthnet_bad_arguments_one_line(tmp_path, cli, capsys):
     assert res.returncode == 2 and res.stderr.count("\n") == 1 and "--images" in res.stderr
     for args, field in ((["--epochs", "-1"], "--epochs"), (["--lr", "0"], "--lr"),
                         (["--silog-lambda", "1.5"], "--silog-lambda"),
-                        (["--silog-lambda", "nan"], "--silog-lambda")):
+                        (["--silog-lambda", "nan"], "--silog-lambda"), (["--workers", "0"], "--workers")):
         assert main(["train-depthnet", "--out", str(tmp_path / "t"), *args]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and field in err

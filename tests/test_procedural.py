@@ -194,3 +194,20 @@ def test_build_split_matches_room_by_room_renders_and_restores_the_variant(tmp_p
     stamp = paths[0].stat().st_mtime_ns
     assert build_split(tmp_path, "val", 2, 5, spec) == paths
     assert paths[0].stat().st_mtime_ns == stamp
+
+
+def test_build_split_in_worker_processes_gives_the_same_shards(tmp_path, monkeypatch):
+    """``workers=2`` renders the shards in two spawned processes: the same bytes of data
+    as one process, every room counted once by ``progress``."""
+    import mmfusion.vision.depth_data as dd
+
+    monkeypatch.setattr(dd, "SHARD", 2)  # the main process cuts the shards; workers get seeds
+    spec = dd.DataSpec(width=32, height=18, spp=1)
+    counts = []
+    par = dd.build_split(tmp_path / "par", "val", 4, 6, spec, counts.append, workers=2)
+    one = dd.build_split(tmp_path / "one", "val", 4, 6, spec)
+    assert [p.name for p in par] == [p.name for p in one] == ["val-0000.npz", "val-0001.npz"]
+    assert sum(counts) == 4
+    a, b = dd.load_split(par), dd.load_split(one)
+    for key in ("rgb", "depth", "depth_nearest", "seeds"):
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)

@@ -27,7 +27,10 @@ def add_arguments(p) -> None:
     p.add_argument("--batch", type=int, default=8, help="batch size (default 8)")
     p.add_argument("--lr", type=float, default=2e-3, help="peak learning rate (default 2e-3)")
     p.add_argument("--spp", type=int, default=8, help="render samples per pixel (default 8)")
-    p.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
+    p.add_argument("--threads", type=int, default=1, help="torch and Dr.Jit CPU threads (default 1)")
+    p.add_argument("--workers", type=int, default=1,
+                   help="processes rendering the rooms at once, one 50-room shard each, each with "
+                        "--threads Dr.Jit threads (default 1; the rooms are the same either way)")
     p.add_argument("--silog-lambda", type=float, default=None, metavar="L",
                    help="lambda of the scale-invariant log loss in [0, 1]: lower weighs each "
                         "image's overall scale error more (default 0.85)")
@@ -38,7 +41,7 @@ def add_arguments(p) -> None:
 
 def _check(args) -> None:
     for name, lo in (("images", 1), ("val_images", 0), ("epochs", 1), ("seed", 0), ("batch", 1),
-                     ("spp", 1), ("threads", 1)):
+                     ("spp", 1), ("threads", 1), ("workers", 1)):
         val = getattr(args, name)
         if val < lo:
             raise InputError(f"--{name.replace('_', '-')}", f"must be an integer >= {lo}, got {val}")
@@ -74,8 +77,9 @@ def main(args) -> int:
     t0 = time.perf_counter()
     total = args.images + args.val_images
     with tqdm(total=total, desc="render", unit="room", disable=not tty, file=sys.stderr) as bar:
-        train_paths = build_split(out / "data", "train", args.images, args.seed, spec, bar.update)
-        val_paths = build_split(out / "data", "val", args.val_images, args.seed, spec, bar.update) \
+        par = {"workers": args.workers, "threads": args.threads}
+        train_paths = build_split(out / "data", "train", args.images, args.seed, spec, bar.update, **par)
+        val_paths = build_split(out / "data", "val", args.val_images, args.seed, spec, bar.update, **par) \
             if args.val_images else []
     render_s = time.perf_counter() - t0
     print(f"data: {args.images} training + {args.val_images} validation rooms at "

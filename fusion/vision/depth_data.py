@@ -82,49 +82,82 @@ def _read_shard(path: Path) -> dict | None:
 
 
 def build_split(folder: Path, split: str, n: int, seed: int, spec: DataSpec,
-                progress: Callable[[int], None] | None = None) -> list[Path]:
+                progress: Callable[[int], None] | None = None, workers: int = 1,
+                threads: int = 1) -> list[Path]:
     """Render the ``n`` samples of ``split`` into shards under ``folder`` (existing complete
-    shards with the same rooms and size are kept). Returns the shard paths."""
+    shards with the same rooms and size are kept). Returns the shard paths.
+
+    ``workers`` > 1 renders the missing shards in that many processes at once (spawned;
+    each with ``threads`` Dr.Jit threads), one shard per task: the shards are the same as
+    with one process (each room depends on its seed only), and ``progress`` then advances
+    by a shard's rooms when the shard is written."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    paths, todo = [], []
+    for k in range((n + SHARD - 1) // SHARD):
+        seeds = np.array([room_seed(split, seed, i) for i in range(k * SHARD, min(n, (k + 1) * SHARD))],
+                         dtype=np.int64)
+        path = _shard_path(folder, split, k)
+        paths.append(path)
+        if _is_complete(path, seeds, spec):
+            if progress:
+                progress(len(seeds))
+        else:
+            todo.append((path, seeds))
+    if workers <= 1 or len(todo) <= 1:
+        _render_shards(todo, spec, progress)
+        return paths
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    ctx = multiprocessing.get_context("spawn")  # no fork of a process with LLVM threads
+    with ProcessPoolExecutor(max_workers=int(workers), mp_context=ctx) as pool:
+        jobs = {pool.submit(_shard_job, path, seeds, spec, int(threads)): len(seeds) for path, seeds in todo}
+        for job in as_completed(jobs):
+            job.result()
+            if progress:
+                progress(jobs[job])
+    return paths
+
+
+def _is_complete(path: Path, seeds: np.ndarray, spec: DataSpec) -> bool:
+    old = _read_shard(path) if path.is_file() else None
+    return (old is not None and np.array_equal(old.get("seeds"), seeds)
+            and old["rgb"].shape[1:3] == (spec.height, spec.width)
+            and int(old.get("spp", -1)) == spec.spp and int(old.get("max_depth", -1)) == spec.max_depth)
+
+
+def _shard_job(path: Path, seeds: np.ndarray, spec: DataSpec, threads: int) -> None:
+    """One shard in a worker process (``threads`` Dr.Jit threads)."""
+    import drjit
+
+    drjit.set_thread_count(max(1, threads))
+    _render_shards([(path, seeds)], spec, None)
+
+
+def _render_shards(todo: list, spec: DataSpec, progress: Callable[[int], None] | None) -> None:
+    """Render and write each ``(path, seeds)`` shard atomically. One Mitsuba variant is held
+    for all of them: setting it and restoring Sionna RT's around every render cost ~0.2 s a
+    room (benchmarks/bench_room_data.py)."""
     from mmfusion.vision.mitsuba_scene import variant
     from mmfusion.vision.render import RenderSettings
 
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    # one variant for the whole split: switching Mitsuba's variant away (to Sionna's) and
-    # back around every render made each room ~3x slower (the kernels are rebuilt)
+    if not todo:
+        return
     with variant(RenderSettings().variant):
-        return _build_shards(folder, split, n, seed, spec, progress)
-
-
-def _build_shards(folder: Path, split: str, n: int, seed: int, spec: DataSpec,
-                  progress: Callable[[int], None] | None) -> list[Path]:
-    paths = []
-    for k in range((n + SHARD - 1) // SHARD):
-        idx = range(k * SHARD, min(n, (k + 1) * SHARD))
-        seeds = np.array([room_seed(split, seed, i) for i in idx], dtype=np.int64)
-        path = _shard_path(folder, split, k)
-        old = _read_shard(path) if path.is_file() else None
-        if (old is not None and np.array_equal(old.get("seeds"), seeds)
-                and old["rgb"].shape[1:3] == (spec.height, spec.width)
-                and int(old.get("spp", -1)) == spec.spp and int(old.get("max_depth", -1)) == spec.max_depth):
-            if progress:
-                progress(len(seeds))
-            paths.append(path)
-            continue
-        samples = []
-        for s in seeds:
-            samples.append(render_sample(int(s), spec))
-            if progress:
-                progress(1)
-        arrays = {key: np.stack([smp[key] for smp in samples]) for key in samples[0]}
-        arrays["seeds"] = seeds
-        arrays["spp"] = np.int64(spec.spp)
-        arrays["max_depth"] = np.int64(spec.max_depth)
-        buf = io.BytesIO()
-        np.savez(buf, **arrays)
-        write_atomic(path, lambda fh, b=buf: fh.write(b.getvalue()))
-        paths.append(path)
-    return paths
+        for path, seeds in todo:
+            samples = []
+            for s in seeds:
+                samples.append(render_sample(int(s), spec))
+                if progress:
+                    progress(1)
+            arrays = {key: np.stack([smp[key] for smp in samples]) for key in samples[0]}
+            arrays["seeds"] = seeds
+            arrays["spp"] = np.int64(spec.spp)
+            arrays["max_depth"] = np.int64(spec.max_depth)
+            buf = io.BytesIO()
+            np.savez(buf, **arrays)
+            write_atomic(path, lambda fh, b=buf: fh.write(b.getvalue()))
 
 
 def load_split(paths: list[Path]) -> dict:
