@@ -108,16 +108,28 @@ def build_split(folder: Path, split: str, n: int, seed: int, spec: DataSpec,
         _render_shards(todo, spec, progress)
         return paths
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
 
     ctx = multiprocessing.get_context("spawn")  # no fork of a process with LLVM threads
-    with ProcessPoolExecutor(max_workers=int(workers), mp_context=ctx) as pool:
-        jobs = {pool.submit(_shard_job, path, seeds, spec, int(threads)): len(seeds) for path, seeds in todo}
-        for job in as_completed(jobs):
-            job.result()
+    tasks = [(path, seeds, spec, int(threads)) for path, seeds in todo]
+    # leaving the block (done, an error, Ctrl-C or SIGTERM here) terminates the workers at
+    # once; a shard being rendered is then lost, never half-written
+    with ctx.Pool(processes=int(workers), initializer=_worker_init) as pool:
+        for rooms in pool.imap_unordered(_shard_task, tasks):
             if progress:
-                progress(jobs[job])
+                progress(rooms)
     return paths
+
+
+def _worker_init() -> None:
+    """A rendering worker leaves Ctrl-C to its parent, and dies quietly when the parent
+    terminates it (pycolmap's glog, imported with the renderer, would print a C stack on
+    SIGTERM)."""
+    import signal
+
+    import pycolmap  # noqa: F401  (installs glog's handler, replaced below)
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def _is_complete(path: Path, seeds: np.ndarray, spec: DataSpec) -> bool:
@@ -127,12 +139,15 @@ def _is_complete(path: Path, seeds: np.ndarray, spec: DataSpec) -> bool:
             and int(old.get("spp", -1)) == spec.spp and int(old.get("max_depth", -1)) == spec.max_depth)
 
 
-def _shard_job(path: Path, seeds: np.ndarray, spec: DataSpec, threads: int) -> None:
-    """One shard in a worker process (``threads`` Dr.Jit threads)."""
+def _shard_task(task: tuple) -> int:
+    """One shard ``(path, seeds, spec, threads)`` in a worker process (``threads`` Dr.Jit
+    threads); returns its number of rooms."""
     import drjit
 
+    path, seeds, spec, threads = task
     drjit.set_thread_count(max(1, threads))
     _render_shards([(path, seeds)], spec, None)
+    return len(seeds)
 
 
 def _render_shards(todo: list, spec: DataSpec, progress: Callable[[int], None] | None) -> None:
