@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -211,3 +212,51 @@ def test_build_split_in_worker_processes_gives_the_same_shards(tmp_path, monkeyp
     a, b = dd.load_split(par), dd.load_split(one)
     for key in ("rgb", "depth", "depth_nearest", "seeds"):
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
+def _children(pid: int) -> list[int]:
+    """PIDs whose parent is ``pid`` (from /proc)."""
+    kids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            kids.append(int(stat.parent.name))
+    return kids
+
+
+def test_sigterm_stops_the_rendering_workers_at_once_and_quietly(tmp_path):
+    """``kill`` of ``train-depthnet --workers 2`` while its workers render: exit 143 with
+    the one-line message, no C stack from a worker, no worker left running, and every
+    shard on disk complete."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from mmfusion.vision.depth_data import load_split
+
+    out = tmp_path / "t"
+    proc = subprocess.Popen([sys.executable, "-m", "mmfusion.cli", "train-depthnet", "--out", str(out),
+                             "--images", "150", "--val-images", "0", "--epochs", "1", "--workers", "2"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline, kids = time.monotonic() + 120, []
+    while time.monotonic() < deadline and len(kids) < 2:  # the pool's two workers
+        assert proc.poll() is None, proc.communicate()
+        kids = [k for k in _children(proc.pid) if "spawn" in Path(f"/proc/{k}/cmdline").read_text()]
+        time.sleep(0.2)
+    assert len(kids) >= 2
+    time.sleep(3.0)  # the workers are importing or rendering
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert "terminated (SIGTERM)" in err.strip().splitlines()[-1]
+    assert "Aborted" not in err and "Traceback" not in err, err
+    time.sleep(0.5)
+    for k in kids:
+        assert not Path(f"/proc/{k}").exists() or Path(f"/proc/{k}/stat").read_text().split()[2] == "Z", k
+    shards = sorted((out / "data").glob("*.npz"))
+    if shards:
+        assert len(load_split(shards)["seeds"]) == 50 * len(shards)
