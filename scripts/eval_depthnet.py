@@ -15,7 +15,7 @@ the conference room with the lights on and off.
 Prints a Markdown table and writes ``--out`` (JSON).
 
 Run: ``python scripts/eval_depthnet.py [--weights FILE] [--data DIR] [--rooms 200] [--seed 0]
-[--out results/eval_depthnet.json]``.
+[--workers W] [--out results/eval_depthnet.json]``.
 """
 
 from __future__ import annotations
@@ -34,13 +34,13 @@ def _pooled(preds, truth) -> dict:
     return depth_metrics(np.asarray(preds), np.asarray(truth))
 
 
-def procedural(net, data: Path, rooms: int, seed: int) -> dict:
+def procedural(net, data: Path, rooms: int, seed: int, workers: int = 1, threads: int = 1) -> dict:
     from tqdm import tqdm
 
     from mmfusion.vision.depth_data import DataSpec, build_split, load_split
 
     with tqdm(total=rooms, desc="val rooms", unit="room", disable=not sys.stderr.isatty()) as bar:
-        paths = build_split(data, "val", rooms, seed, DataSpec(), bar.update)
+        paths = build_split(data, "val", rooms, seed, DataSpec(), bar.update, workers, threads)
     val = load_split(paths)
     preds = np.stack([net.predict(im) for im in val["rgb"]])
     glass = val["depth_nearest"] < val["depth"] - 1e-3
@@ -117,6 +117,7 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0, help="the --seed of train-depthnet")
     ap.add_argument("--cache", default="", help="render cache folder (default: the pipeline's)")
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--workers", type=int, default=1, help="processes rendering missing rooms")
     ap.add_argument("--out", default="results/eval_depthnet.json")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
@@ -130,7 +131,7 @@ def main() -> None:
     cache = Path(args.cache) if args.cache else render_cache_dir(resolve({}, {}, {"render": {}}))
     t0 = time.perf_counter()
     res = {"weights": args.weights or "shipped",
-           "procedural": procedural(net, Path(args.data), args.rooms, args.seed),
+           "procedural": procedural(net, Path(args.data), args.rooms, args.seed, args.workers, args.threads),
            "conference": conference(net, cache)}
     res["eval_s"] = round(time.perf_counter() - t0, 1)
     out = Path(args.out)
