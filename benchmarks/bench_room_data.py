@@ -81,7 +81,6 @@ def _workers(n: int, workers: int, spec) -> bool:
     dd.SHARD = n  # the main process cuts the shards; the workers are handed their seeds
     rooms = 2 * workers * n
     walls: dict[int, list[float]] = {1: [], workers: []}
-    same = True
     with tempfile.TemporaryDirectory() as tmp:
         # four different sets of rooms, in the order 1, W, W, 1 processes: Dr.Jit's kernel
         # cache (shared by the processes) warms as rooms go by, and the order cancels that
@@ -97,6 +96,7 @@ def _workers(n: int, workers: int, spec) -> bool:
     print(f"build_split, {rooms} rooms in shards of {n}, process start-up included: 1 process "
           f"{one:.1f} s, {workers} processes {par:.1f} s (ratio {par / one:.2f}); same data: {same}")
     return same
+
 
 if __name__ == "__main__":
     raise SystemExit(main())

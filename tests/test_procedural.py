@@ -214,16 +214,28 @@ def test_build_split_in_worker_processes_gives_the_same_shards(tmp_path, monkeyp
         np.testing.assert_array_equal(a[key], b[key], err_msg=key)
 
 
-def _children(pid: int) -> list[int]:
-    """PIDs whose parent is ``pid`` (from /proc)."""
+def _proc(pid: int, name: str) -> str:
+    """``/proc/PID/NAME`` as text, "" once the process is gone."""
+    try:
+        return Path(f"/proc/{pid}/{name}").read_text()
+    except OSError:
+        return ""
+
+
+def _state(pid: int) -> str:
+    """The process state letter (R, S, Z, ...), "" once it is gone."""
+    stat = _proc(pid, "stat")
+    return stat.rsplit(")", 1)[1].split()[0] if stat else ""
+
+
+def _spawned_children(pid: int) -> list[int]:
+    """PIDs of the multiprocessing workers spawned by ``pid`` (from /proc)."""
     kids = []
     for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[1]) == pid:
-            kids.append(int(stat.parent.name))
+        child = int(stat.parent.name)
+        fields = _proc(child, "stat").rsplit(")", 1)
+        if len(fields) == 2 and int(fields[1].split()[1]) == pid and "spawn" in _proc(child, "cmdline"):
+            kids.append(child)
     return kids
 
 
@@ -245,7 +257,7 @@ def test_sigterm_stops_the_rendering_workers_at_once_and_quietly(tmp_path):
     deadline, kids = time.monotonic() + 120, []
     while time.monotonic() < deadline and len(kids) < 2:  # the pool's two workers
         assert proc.poll() is None, proc.communicate()
-        kids = [k for k in _children(proc.pid) if "spawn" in Path(f"/proc/{k}/cmdline").read_text()]
+        kids = _spawned_children(proc.pid)
         time.sleep(0.2)
     assert len(kids) >= 2
     time.sleep(3.0)  # the workers are importing or rendering
@@ -256,7 +268,7 @@ def test_sigterm_stops_the_rendering_workers_at_once_and_quietly(tmp_path):
     assert "Aborted" not in err and "Traceback" not in err, err
     time.sleep(0.5)
     for k in kids:
-        assert not Path(f"/proc/{k}").exists() or Path(f"/proc/{k}/stat").read_text().split()[2] == "Z", k
+        assert _state(k) in ("", "Z"), k  # gone (or a zombie awaiting its reaper)
     shards = sorted((out / "data").glob("*.npz"))
     if shards:
         assert len(load_split(shards)["seeds"]) == 50 * len(shards)
