@@ -246,8 +246,48 @@ def test_train_depthnet_bad_arguments_one_line(tmp_path, cli, capsys):
     assert res.returncode == 2 and res.stderr.count("\n") == 1 and "--images" in res.stderr
     for args, field in ((["--epochs", "-1"], "--epochs"), (["--lr", "0"], "--lr"),
                         (["--silog-lambda", "1.5"], "--silog-lambda"),
-                        (["--silog-lambda", "nan"], "--silog-lambda"), (["--workers", "0"], "--workers")):
+                        (["--silog-lambda", "nan"], "--silog-lambda"), (["--workers", "0"], "--workers"),
+                        (["--width-mult", "0.1"], "--width-mult"), (["--width-mult", "nan"], "--width-mult"),
+                        (["--width-mult", "3"], "--width-mult")):  # 3: 7.8 M parameters, over 5 M
         assert main(["train-depthnet", "--out", str(tmp_path / "t"), *args]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and field in err
     assert not (tmp_path / "t").exists()
+
+
+def test_wider_net_doubles_every_layer_and_loads_with_its_width(tmp_path):
+    """``RoomDepthNet(2)`` has twice the channels at every stride and about four times the
+    parameters (each 1x1 and full 3x3 weight grows with the product of two channel counts);
+    its weights load back as a width-2 net that gives the same output."""
+    from safetensors.torch import save_file
+
+    from mmfusion.vision.roomdepth import MAX_PARAMETERS, WIDTHS, n_parameters
+
+    torch.manual_seed(1)
+    base, wide = RoomDepthNet(), RoomDepthNet(2.0).eval()
+    assert wide.stem[0].out_channels == 2 * WIDTHS[0] and wide.context[0].in_channels == 2 * WIDTHS[-1]
+    assert wide.head.in_channels == 2 * base.head.in_channels
+    assert 3.5 < n_parameters(wide) / n_parameters(base) < 4.0 and n_parameters(wide) <= MAX_PARAMETERS
+    path = tmp_path / "wide.safetensors"
+    save_file({k: v.contiguous() for k, v in wide.state_dict().items()}, str(path))
+    back = load_net(path)
+    assert back.width == 2.0
+    x = torch.rand(1, 3, 90, 160)
+    with torch.no_grad():
+        assert torch.equal(back(x), wide(x))
+
+
+def test_init_of_another_width_is_refused_naming_init(tmp_path):
+    from safetensors.torch import save_file
+
+    from mmfusion.vision.training import TrainSpec, train
+
+    path = tmp_path / "base.safetensors"
+    save_file({k: v.contiguous() for k, v in RoomDepthNet().state_dict().items()}, str(path))
+    rng = np.random.default_rng(0)
+    data = {"rgb": rng.integers(0, 256, (4, 36, 48, 3), dtype=np.uint8),
+            "depth": rng.uniform(1.0, 5.0, (4, 36, 48)).astype(np.float32)}
+    with pytest.raises(InputError, match="--init") as err:
+        train(data, tmp_path / "run", TrainSpec(epochs=1, batch=4, width=2.0, init=path))
+    assert "\n" not in str(err.value)
+    assert not (tmp_path / "run" / "checkpoint.pt").exists()

@@ -100,6 +100,20 @@ def test_resume_refuses_another_silog_lambda(tmp_path):
         train(data, tmp_path, TrainSpec(epochs=1, batch=4))
 
 
+def test_resume_refuses_another_width(tmp_path):
+    """A checkpoint of a width-1 run is not resumed as a width-2 net."""
+    from mmfusion.errors import InputError
+
+    rng = np.random.default_rng(2)
+    data = {"rgb": rng.integers(0, 256, (4, 36, 48, 3), dtype=np.uint8),
+            "depth": rng.uniform(1.0, 5.0, (4, 36, 48)).astype(np.float32)}
+    train(data, tmp_path, TrainSpec(epochs=1, batch=4))
+    with pytest.raises(InputError, match="--width-mult"):
+        train(data, tmp_path, TrainSpec(epochs=1, batch=4, width=2.0))
+    net, _ = train(data, tmp_path, TrainSpec(epochs=1, batch=4))  # the same width resumes
+    assert net.width == 1.0
+
+
 def test_training_is_repeatable_and_resumes_exactly(tmp_path):
     torch.set_num_threads(1)
     rng = np.random.default_rng(0)

@@ -34,6 +34,9 @@ def add_arguments(p) -> None:
     p.add_argument("--silog-lambda", type=float, default=None, metavar="L",
                    help="lambda of the scale-invariant log loss in [0, 1]: lower weighs each "
                         "image's overall scale error more (default 0.85)")
+    p.add_argument("--width-mult", type=float, default=1.0, metavar="W",
+                   help="width multiplier of the net's channels (default 1, the shipped net; "
+                        "2 has 3.5 M parameters); --init weights must have the same")
     p.add_argument("--init", default=None, metavar="WEIGHTS",
                    help="start from these roomdepth weights (.safetensors/.pt) instead of random "
                         "ones, e.g. to fine-tune the shipped net (default: from scratch)")
@@ -51,6 +54,12 @@ def _check(args) -> None:
         raise InputError("--lr", f"must be > 0, got {args.lr}")
     if args.silog_lambda is not None and not 0.0 <= args.silog_lambda <= 1.0:
         raise InputError("--silog-lambda", f"must be in [0, 1], got {args.silog_lambda}")
+    from mmfusion.vision.roomdepth import MAX_PARAMETERS, RoomDepthNet, n_parameters
+
+    if not 0.25 <= args.width_mult <= 4.0:
+        raise InputError("--width-mult", f"must be in [0.25, 4], got {args.width_mult}")
+    if n_parameters(RoomDepthNet(args.width_mult)) > MAX_PARAMETERS:
+        raise InputError("--width-mult", f"{args.width_mult} gives a net over {MAX_PARAMETERS:,} parameters")
 
 
 def main(args) -> int:
@@ -88,7 +97,8 @@ def main(args) -> int:
     data = load_split(train_paths)
     lam = SILOG_LAMBDA if args.silog_lambda is None else float(args.silog_lambda)
     tspec = TrainSpec(epochs=args.epochs, batch=args.batch, lr=args.lr, seed=args.seed,
-                      init=Path(args.init) if args.init else None, silog_lambda=lam)
+                      init=Path(args.init) if args.init else None, silog_lambda=lam,
+                      width=float(args.width_mult))
     steps = args.epochs * (args.images // args.batch)
     bar = tqdm(total=steps, desc="train", unit="step", disable=not tty, file=sys.stderr)
 
@@ -111,8 +121,9 @@ def main(args) -> int:
                     f"--val-images {args.val_images} --epochs {args.epochs} --seed {args.seed} "
                     f"--batch {args.batch} --lr {args.lr} --spp {args.spp} --threads {args.threads}"
                     + (f" --silog-lambda {lam}" if args.silog_lambda is not None else "")
+                    + (f" --width-mult {args.width_mult:g}" if args.width_mult != 1.0 else "")
                     + (f" --init {args.init}" if args.init else "")),
-        "silog_lambda": lam,
+        "silog_lambda": lam, "width": float(args.width_mult),
         "images": args.images, "epochs": args.epochs, "seed": args.seed,
         "init_sha256": tspec.init_sha256(),
         "render_s": round(render_s, 1), "train_s": round(log["train_s"], 1),

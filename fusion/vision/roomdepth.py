@@ -36,9 +36,16 @@ MIN_DEPTH_M = 0.05
 MAX_DEPTH_M = 60.0
 """Range the output depth is clamped to [m]."""
 WIDTHS = (24, 32, 48, 96, 160)
-"""Channels at strides 2, 4, 8, 16, 32."""
+"""Channels at strides 2, 4, 8, 16, 32 (width multiplier 1)."""
 DECODER = (96, 64, 48, 32)
-"""Decoder channels at strides 16, 8, 4, 2."""
+"""Decoder channels at strides 16, 8, 4, 2 (width multiplier 1)."""
+MAX_PARAMETERS = 5_000_000
+"""Largest net allowed (docs/depth-nets.md); width 2 has 3.6 M parameters."""
+
+
+def channels(base: int, width: float) -> int:
+    """``base`` channels times the width multiplier, rounded to a multiple of 8 (at least 8)."""
+    return max(8, int(round(base * float(width) / 8.0)) * 8)
 
 
 def _ds_conv(cin: int, cout: int) -> nn.Sequential:
@@ -78,11 +85,15 @@ class InvertedResidual(nn.Module):
 
 class RoomDepthNet(nn.Module):
     """The roomdepth U-Net. Input ``[B, 3, H, W]`` float in [0, 1]; output ``[B, 1, H, W]``
-    log-depth ``ln(z / 1 m)``. Any H, W >= 32 works (decoder resizes to the skips)."""
+    log-depth ``ln(z / 1 m)``. Any H, W >= 32 works (decoder resizes to the skips).
 
-    def __init__(self):
+    ``width`` multiplies every layer's channels (:func:`channels`; 1 = the shipped net,
+    0.91 M parameters; 2 = 3.6 M at about four times the compute)."""
+
+    def __init__(self, width: float = 1.0):
         super().__init__()
-        w = WIDTHS
+        self.width = float(width)
+        w = tuple(channels(c, width) for c in WIDTHS)
         self.stem = nn.Sequential(
             nn.Conv2d(3, w[0], 3, stride=2, padding=1, bias=False), nn.BatchNorm2d(w[0]), nn.ReLU6(True)
         )
@@ -95,7 +106,7 @@ class RoomDepthNet(nn.Module):
         self.context = nn.Sequential(nn.Conv2d(w[-1], w[-1], 1), nn.ReLU(True))
         self.dec = nn.ModuleList()
         cin = 2 * w[-1]
-        for cout, skip in zip(DECODER, reversed(w[:-1]), strict=True):
+        for cout, skip in zip((channels(c, width) for c in DECODER), reversed(w[:-1]), strict=True):
             self.dec.append(nn.Sequential(_ds_conv(cin + skip, cout), _ds_conv(cout, cout)))
             cin = cout
         self.head = nn.Conv2d(cin, 1, 3, padding=1)
@@ -229,8 +240,16 @@ def _short(exc: Exception) -> str:
     return " ".join(str(exc).split())[:160]
 
 
+def width_of(state: dict) -> float:
+    """The width multiplier of a roomdepth state dict, from its stem's channels (1 when the
+    stem is missing: the key check of :func:`load_net` then names it)."""
+    stem = state.get("stem.0.weight")
+    return float(stem.shape[0]) / WIDTHS[0] if isinstance(stem, torch.Tensor) and stem.ndim == 4 else 1.0
+
+
 def load_net(path: Path | str | None = None, field: str = "depth_net.weights") -> RoomDepthNet:
-    """A :class:`RoomDepthNet` in eval mode with the weights of ``path`` (default shipped).
+    """A :class:`RoomDepthNet` in eval mode with the weights of ``path`` (default shipped);
+    its width multiplier is read from the weights (:func:`width_of`).
 
     The shipped file's sha256 must match :func:`expected_sha256`; wrong keys or shapes are
     refused naming the first offending tensor.
@@ -239,7 +258,7 @@ def load_net(path: Path | str | None = None, field: str = "depth_net.weights") -
     if path == shipped_weights() and expected_sha256(path) is None and path.is_file():
         raise InputError(field, f"{path.name}: shipped weights without their sha256 record")
     state = load_state(path, field)
-    net = RoomDepthNet()
+    net = RoomDepthNet(width_of(state))
     own = net.state_dict()
     for key, val in own.items():
         if key not in state:

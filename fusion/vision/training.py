@@ -40,7 +40,7 @@ GRAD_WEIGHT = 0.5
 class TrainSpec:
     """Hyper-parameters: epochs, batch size, peak learning rate, weight decay, seed,
     optional starting weights ``init`` (a fine-tune; ``None`` = random initialisation) and
-    the loss's ``silog_lambda``."""
+    the loss's ``silog_lambda`` and the net's ``width``."""
 
     epochs: int = 20
     batch: int = 8
@@ -51,6 +51,8 @@ class TrainSpec:
     silog_lambda: float = SILOG_LAMBDA
     """lambda of the scale-invariant log loss: 1 ignores each image's overall scale error,
     0 weighs it fully (the plain RMS log error)."""
+    width: float = 1.0
+    """Width multiplier of the net (:class:`RoomDepthNet`); ``init`` must have the same."""
 
     def init_sha256(self) -> str | None:
         """sha256 of the starting weights (recorded so a fine-tune can be reproduced)."""
@@ -114,7 +116,7 @@ def train(data: dict, out: Path, spec: TrainSpec,
     if n < spec.batch:
         raise InputError("--images", f"needs at least one batch ({spec.batch}) of images, got {n}")
     torch.manual_seed(spec.seed)
-    net = RoomDepthNet()
+    net = RoomDepthNet(spec.width)
     if spec.init is not None:
         from mmfusion.vision.roomdepth import load_state
 
@@ -133,9 +135,10 @@ def train(data: dict, out: Path, spec: TrainSpec,
     if ck.is_file():
         state = torch.load(str(ck), map_location="cpu", weights_only=True)
         if (int(state["n_images"]) != n or int(state["epochs_total"]) != spec.epochs
-                or float(state.get("silog_lambda", SILOG_LAMBDA)) != spec.silog_lambda):
-            raise InputError("--out", f"{ck} is from a run with other --images/--epochs/--silog-lambda; "
-                             "use another --out")
+                or float(state.get("silog_lambda", SILOG_LAMBDA)) != spec.silog_lambda
+                or float(state.get("width", 1.0)) != spec.width):
+            raise InputError("--out", f"{ck} is from a run with other --images/--epochs/--silog-lambda/"
+                             "--width-mult; use another --out")
         net.load_state_dict(state["model"])
         opt.load_state_dict(state["optim"])
         sched.load_state_dict(state["sched"])
@@ -164,7 +167,7 @@ def train(data: dict, out: Path, spec: TrainSpec,
 
         state = {"model": net.state_dict(), "optim": opt.state_dict(), "sched": sched.state_dict(),
                  "epoch": epoch + 1, "n_images": n, "epochs_total": spec.epochs,
-                 "silog_lambda": spec.silog_lambda,
+                 "silog_lambda": spec.silog_lambda, "width": spec.width,
                  "epoch_loss": torch.tensor(log["epochs"]), "train_s": log["train_s"]}
         write_atomic(ck, lambda fh, s=state: torch.save(s, fh))
         if on_epoch:
