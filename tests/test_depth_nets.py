@@ -248,6 +248,7 @@ def test_train_depthnet_bad_arguments_one_line(tmp_path, cli, capsys):
                         (["--silog-lambda", "1.5"], "--silog-lambda"),
                         (["--silog-lambda", "nan"], "--silog-lambda"), (["--workers", "0"], "--workers"),
                         (["--width-mult", "0.1"], "--width-mult"), (["--width-mult", "nan"], "--width-mult"),
+                        (["--width-mult", "1.1"], "--width-mult"),  # not a multiple of 0.25
                         (["--width-mult", "3"], "--width-mult")):  # 3: 7.8 M parameters, over 5 M
         assert main(["train-depthnet", "--out", str(tmp_path / "t"), *args]) == 2
         err = capsys.readouterr().err
@@ -275,6 +276,10 @@ def test_wider_net_doubles_every_layer_and_loads_with_its_width(tmp_path):
     x = torch.rand(1, 3, 90, 160)
     with torch.no_grad():
         assert torch.equal(back(x), wide(x))
+    # 1.5: the stem's 36 channels round to 32, as 1.25's do; the deeper layers tell them apart
+    for w in (1.25, 1.5):
+        save_file({k: v.contiguous() for k, v in RoomDepthNet(w).state_dict().items()}, str(path))
+        assert load_net(path).width == w
 
 
 def test_init_of_another_width_is_refused_naming_init(tmp_path):

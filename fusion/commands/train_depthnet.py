@@ -35,8 +35,8 @@ def add_arguments(p) -> None:
                    help="lambda of the scale-invariant log loss in [0, 1]: lower weighs each "
                         "image's overall scale error more (default 0.85)")
     p.add_argument("--width-mult", type=float, default=1.0, metavar="W",
-                   help="width multiplier of the net's channels (default 1, the shipped net; "
-                        "2 has 3.5 M parameters); --init weights must have the same")
+                   help="width multiplier of the net's channels, a multiple of 0.25 (default 1, the "
+                        "shipped net; 2 has 3.5 M parameters); --init weights must have the same")
     p.add_argument("--init", default=None, metavar="WEIGHTS",
                    help="start from these roomdepth weights (.safetensors/.pt) instead of random "
                         "ones, e.g. to fine-tune the shipped net (default: from scratch)")
@@ -54,10 +54,12 @@ def _check(args) -> None:
         raise InputError("--lr", f"must be > 0, got {args.lr}")
     if args.silog_lambda is not None and not 0.0 <= args.silog_lambda <= 1.0:
         raise InputError("--silog-lambda", f"must be in [0, 1], got {args.silog_lambda}")
-    from mmfusion.vision.roomdepth import MAX_PARAMETERS, RoomDepthNet, n_parameters
+    from mmfusion.vision.roomdepth import MAX_PARAMETERS, WIDTH_RANGE, WIDTH_STEP, RoomDepthNet, n_parameters
 
-    if not 0.25 <= args.width_mult <= 4.0:
-        raise InputError("--width-mult", f"must be in [0.25, 4], got {args.width_mult}")
+    lo, hi = WIDTH_RANGE
+    if not (lo <= args.width_mult <= hi and (args.width_mult / WIDTH_STEP).is_integer()):
+        raise InputError("--width-mult", f"must be a multiple of {WIDTH_STEP:g} in [{lo:g}, {hi:g}], "
+                                         f"got {args.width_mult}")
     if n_parameters(RoomDepthNet(args.width_mult)) > MAX_PARAMETERS:
         raise InputError("--width-mult", f"{args.width_mult} gives a net over {MAX_PARAMETERS:,} parameters")
 

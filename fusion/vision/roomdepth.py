@@ -240,11 +240,24 @@ def _short(exc: Exception) -> str:
     return " ".join(str(exc).split())[:160]
 
 
+WIDTH_STEP = 0.25
+WIDTH_RANGE = (0.25, 4.0)
+"""Width multipliers are multiples of :data:`WIDTH_STEP` in :data:`WIDTH_RANGE`."""
+
+
 def width_of(state: dict) -> float:
-    """The width multiplier of a roomdepth state dict, from its stem's channels (1 when the
-    stem is missing: the key check of :func:`load_net` then names it)."""
-    stem = state.get("stem.0.weight")
-    return float(stem.shape[0]) / WIDTHS[0] if isinstance(stem, torch.Tensor) and stem.ndim == 4 else 1.0
+    """The width multiplier of a roomdepth state dict: the allowed one whose net has the
+    same tensor shapes (1 when none has: :func:`load_net` then names the first tensor that
+    differs). Channels are rounded to multiples of 8, so the stem alone does not tell."""
+    shapes = {k: tuple(v.shape) for k, v in state.items() if isinstance(v, torch.Tensor)}
+    stem, ctx = shapes.get("stem.0.weight", (0,)), shapes.get("context.0.weight", (0,))
+    n = int(round((WIDTH_RANGE[1] - WIDTH_RANGE[0]) / WIDTH_STEP)) + 1
+    for w in (WIDTH_RANGE[0] + i * WIDTH_STEP for i in range(n)):
+        if stem[0] != channels(WIDTHS[0], w) or ctx[0] != channels(WIDTHS[-1], w):
+            continue
+        if all(shapes.get(k) == tuple(t.shape) for k, t in RoomDepthNet(w).state_dict().items()):
+            return w
+    return 1.0
 
 
 def load_net(path: Path | str | None = None, field: str = "depth_net.weights") -> RoomDepthNet:
