@@ -40,7 +40,10 @@ WIDTHS = (24, 32, 48, 96, 160)
 DECODER = (96, 64, 48, 32)
 """Decoder channels at strides 16, 8, 4, 2 (width multiplier 1)."""
 MAX_PARAMETERS = 5_000_000
-"""Largest net allowed (docs/depth-nets.md); width 2 has 3.6 M parameters."""
+"""Largest net allowed (docs/depth-nets.md); width 2 has 3.52 M parameters."""
+WIDTH_STEP = 0.25
+WIDTH_RANGE = (0.25, 4.0)
+"""Width multipliers are multiples of :data:`WIDTH_STEP` in :data:`WIDTH_RANGE`."""
 
 
 def channels(base: int, width: float) -> int:
@@ -88,7 +91,7 @@ class RoomDepthNet(nn.Module):
     log-depth ``ln(z / 1 m)``. Any H, W >= 32 works (decoder resizes to the skips).
 
     ``width`` multiplies every layer's channels (:func:`channels`; 1 = the shipped net,
-    0.91 M parameters; 2 = 3.6 M at about four times the compute)."""
+    0.91 M parameters; 2 = 3.52 M at about 2.5 times the inference time)."""
 
     def __init__(self, width: float = 1.0):
         super().__init__()
@@ -238,11 +241,6 @@ def load_state(path: Path | str, field: str = "depth_net.weights", check_hash: b
 
 def _short(exc: Exception) -> str:
     return " ".join(str(exc).split())[:160]
-
-
-WIDTH_STEP = 0.25
-WIDTH_RANGE = (0.25, 4.0)
-"""Width multipliers are multiples of :data:`WIDTH_STEP` in :data:`WIDTH_RANGE`."""
 
 
 def width_of(state: dict) -> float:
