@@ -282,17 +282,62 @@ def test_wider_net_doubles_every_layer_and_loads_with_its_width(tmp_path):
         assert load_net(path).width == w
 
 
-def test_init_of_another_width_is_refused_naming_init(tmp_path):
+def _random_bn_net(width: float, seed: int) -> RoomDepthNet:
+    """A random net whose batch norms have non-trivial running statistics and affine terms."""
+    torch.manual_seed(seed)
+    net = RoomDepthNet(width)
+    with torch.no_grad():
+        for m in net.modules():
+            if isinstance(m, torch.nn.BatchNorm2d):
+                m.running_mean.uniform_(-0.5, 0.5)
+                m.running_var.uniform_(0.5, 2.0)
+                m.weight.uniform_(0.5, 1.5)
+                m.bias.uniform_(-0.2, 0.2)
+        net.head.weight.normal_(0.0, 0.05)
+    return net.eval()
+
+
+@pytest.mark.parametrize("w_to", [1.25, 2.0])
+def test_widened_weights_compute_the_same_depth(w_to):
+    """Widening (zero blocks from new channels into old ones) keeps the net's function: the
+    wide net's log-depth equals the narrow net's within float rounding (1e-4 in ln z, i.e.
+    0.01 % of the depth), and the weights it starts at zero still receive gradient."""
+    from mmfusion.vision.widen import widen_state
+
+    narrow = _random_bn_net(1.0, 3)
+    wide = RoomDepthNet(w_to)
+    wide.load_state_dict(widen_state(narrow.state_dict(), 1.0, w_to))
+    wide.eval()
+    x = torch.rand(2, 3, 90, 160)
+    with torch.no_grad():
+        a, b = narrow(x), wide(x)
+    assert a.abs().max() > 1e-3  # the head is not zero: a real comparison
+    assert (a - b).abs().max() < 1e-4
+    wide.train()
+    wide(x).mean().backward()
+    old = narrow.head.in_channels
+    assert wide.head.weight[0, old:].abs().max() == 0
+    assert wide.head.weight.grad[0, old:].abs().sum() > 0
+
+
+def test_init_of_a_wider_net_is_refused_a_narrower_one_widened(tmp_path):
     from safetensors.torch import save_file
 
     from mmfusion.vision.training import TrainSpec, train
 
-    path = tmp_path / "base.safetensors"
-    save_file({k: v.contiguous() for k, v in RoomDepthNet().state_dict().items()}, str(path))
     rng = np.random.default_rng(0)
     data = {"rgb": rng.integers(0, 256, (4, 36, 48, 3), dtype=np.uint8),
             "depth": rng.uniform(1.0, 5.0, (4, 36, 48)).astype(np.float32)}
+    path = tmp_path / "wide.safetensors"
+    save_file({k: v.contiguous() for k, v in RoomDepthNet(2.0).state_dict().items()}, str(path))
     with pytest.raises(InputError, match="--init") as err:
-        train(data, tmp_path / "run", TrainSpec(epochs=1, batch=4, width=2.0, init=path))
+        train(data, tmp_path / "run", TrainSpec(epochs=1, batch=4, width=1.0, init=path))
     assert "\n" not in str(err.value)
     assert not (tmp_path / "run" / "checkpoint.pt").exists()
+    narrow = _random_bn_net(1.0, 4)
+    save_file({k: v.contiguous() for k, v in narrow.state_dict().items()}, str(path))
+    (tmp_path / "run2").mkdir()
+    net, log = train(data, tmp_path / "run2", TrainSpec(epochs=1, batch=4, width=2.0, init=path, lr=1e-12))
+    assert net.width == 2.0 and len(log["epochs"]) == 1
+    # the widened start: the old channels' weights are the narrow net's
+    assert torch.allclose(net.stem[0].weight[:narrow.stem[0].out_channels], narrow.stem[0].weight, atol=1e-9)

@@ -36,7 +36,8 @@ def add_arguments(p) -> None:
                         "image's overall scale error more (default 0.85)")
     p.add_argument("--width-mult", type=float, default=1.0, metavar="W",
                    help="width multiplier of the net's channels, a multiple of 0.25 (default 1, the "
-                        "shipped net; 2 has 3.5 M parameters); --init weights must have the same")
+                        "shipped net; 2 has 3.5 M parameters); --init weights of a smaller width are "
+                        "widened without changing their output, of a larger one refused")
     p.add_argument("--init", default=None, metavar="WEIGHTS",
                    help="start from these roomdepth weights (.safetensors/.pt) instead of random "
                         "ones, e.g. to fine-tune the shipped net (default: from scratch)")

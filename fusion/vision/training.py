@@ -52,7 +52,9 @@ class TrainSpec:
     """lambda of the scale-invariant log loss: 1 ignores each image's overall scale error,
     0 weighs it fully (the plain RMS log error)."""
     width: float = 1.0
-    """Width multiplier of the net (:class:`RoomDepthNet`); ``init`` must have the same."""
+    """Width multiplier of the net (:class:`RoomDepthNet`); an ``init`` of a smaller width
+    is widened without changing its output (:func:`mmfusion.vision.widen.widen_state`), a
+    larger one is refused."""
 
     def init_sha256(self) -> str | None:
         """sha256 of the starting weights (recorded so a fine-tune can be reproduced)."""
@@ -118,10 +120,15 @@ def train(data: dict, out: Path, spec: TrainSpec,
     torch.manual_seed(spec.seed)
     net = RoomDepthNet(spec.width)
     if spec.init is not None:
-        from mmfusion.vision.roomdepth import load_state
+        from mmfusion.vision.roomdepth import load_state, width_of
+        from mmfusion.vision.widen import widen_state
 
+        init = load_state(spec.init, field="--init")
+        w_init = width_of(init)
+        if w_init != spec.width and RoomDepthNet(w_init).state_dict().keys() == init.keys():
+            init = widen_state(init, w_init, spec.width, seed=spec.seed)  # narrower: widened
         try:
-            net.load_state_dict(load_state(spec.init, field="--init"))
+            net.load_state_dict(init)
         except RuntimeError as exc:
             first = str(exc).splitlines()[0]
             raise InputError("--init", f"{spec.init}: not roomdepth weights ({first})") from None
