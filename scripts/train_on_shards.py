@@ -26,8 +26,8 @@ def main(argv=None) -> int:
     import torch
 
     from mmfusion.vision.depth_data import load_split
-    from mmfusion.vision.roomdepth import NET_HEIGHT, NET_WIDTH, RoomDepthNet, n_parameters
-    from mmfusion.vision.training import TrainSpec, evaluate, save_weights, train
+    from mmfusion.vision.roomdepth import RoomDepthNet
+    from mmfusion.vision.training import TrainSpec, evaluate, save_weights, train, weights_meta
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", required=True)
@@ -70,8 +70,7 @@ def main(argv=None) -> int:
     cuts = np.flatnonzero(np.diff(seeds) != 1) + 1
     runs = [[int(r[0]), int(r[-1])] for r in np.split(seeds, cuts)]
     meta = {
-        "name": "roomdepth", "output": "log-depth ln(z / 1 m) of the first opaque surface",
-        "net_size": [NET_WIDTH, NET_HEIGHT], "parameters": n_parameters(net), "width": args.width_mult,
+        **weights_meta(net),
         "command": "python scripts/train_on_shards.py " + " ".join(sys.argv[1:] if argv is None else argv),
         "images": int(seeds.size), "room_seeds_sha256": hashlib.sha256(seeds.tobytes()).hexdigest(),
         "room_seed_ranges": runs, "epochs": args.epochs, "seed": args.seed,

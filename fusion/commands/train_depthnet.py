@@ -70,8 +70,8 @@ def main(args) -> int:
     from tqdm import tqdm
 
     from mmfusion.vision.depth_data import DataSpec, build_split, load_split
-    from mmfusion.vision.roomdepth import NET_HEIGHT, NET_WIDTH, n_parameters
-    from mmfusion.vision.training import SILOG_LAMBDA, TrainSpec, evaluate, save_weights, train
+    from mmfusion.vision.roomdepth import NET_HEIGHT, NET_WIDTH
+    from mmfusion.vision.training import SILOG_LAMBDA, TrainSpec, evaluate, save_weights, train, weights_meta
 
     _check(args)
     out = Path(args.out)
@@ -118,15 +118,14 @@ def main(args) -> int:
     net, log = train(data, out, tspec, on_step, on_epoch)
     bar.close()
     meta = {
-        "name": "roomdepth", "output": "log-depth ln(z / 1 m) of the first opaque surface",
-        "net_size": [NET_WIDTH, NET_HEIGHT], "parameters": n_parameters(net),
+        **weights_meta(net),
         "command": (f"mmfusion train-depthnet --out {args.out} --images {args.images} "
                     f"--val-images {args.val_images} --epochs {args.epochs} --seed {args.seed} "
                     f"--batch {args.batch} --lr {args.lr} --spp {args.spp} --threads {args.threads}"
                     + (f" --silog-lambda {lam}" if args.silog_lambda is not None else "")
                     + (f" --width-mult {args.width_mult:g}" if args.width_mult != 1.0 else "")
                     + (f" --init {args.init}" if args.init else "")),
-        "silog_lambda": lam, "width": float(args.width_mult),
+        "silog_lambda": lam,
         "images": args.images, "epochs": args.epochs, "seed": args.seed,
         "init_sha256": tspec.init_sha256(),
         "render_s": round(render_s, 1), "train_s": round(log["train_s"], 1),

@@ -125,7 +125,7 @@ def train(data: dict, out: Path, spec: TrainSpec,
 
         init = load_state(spec.init, field="--init")
         w_init = width_of(init)
-        if w_init != spec.width and RoomDepthNet(w_init).state_dict().keys() == init.keys():
+        if w_init != spec.width and init.keys() == net.state_dict().keys():
             init = widen_state(init, w_init, spec.width, seed=spec.seed)  # narrower: widened
         try:
             net.load_state_dict(init)
@@ -181,6 +181,14 @@ def train(data: dict, out: Path, spec: TrainSpec,
             on_epoch(epoch, log["epochs"][-1])
     net.eval()
     return net, log
+
+
+def weights_meta(net: RoomDepthNet) -> dict:
+    """What every roomdepth weights record says about the net itself."""
+    from mmfusion.vision.roomdepth import NET_HEIGHT, NET_WIDTH, n_parameters
+
+    return {"name": "roomdepth", "output": "log-depth ln(z / 1 m) of the first opaque surface",
+            "net_size": [NET_WIDTH, NET_HEIGHT], "parameters": n_parameters(net), "width": net.width}
 
 
 def save_weights(net: RoomDepthNet, path: Path, meta: dict) -> str:

@@ -47,8 +47,9 @@ def widen_state(state: dict, w_from: float, w_to: float, seed: int = 0, field: s
     would lose channels."""
     if w_to < w_from:
         raise InputError(field, f"weights of width {w_from:g} cannot be narrowed to --width-mult {w_to:g}")
-    torch.manual_seed(seed)
-    wide = RoomDepthNet(w_to).state_dict()
+    with torch.random.fork_rng():  # the caller's random stream is left as it was
+        torch.manual_seed(seed)
+        wide = RoomDepthNet(w_to).state_dict()
     cat_old, cat_new = _decoder_inputs(w_from), _decoder_inputs(w_to)
     out = {}
     for key, new in wide.items():
@@ -68,8 +69,7 @@ def widen_state(state: dict, w_from: float, w_to: float, seed: int = 0, field: s
             idx[1 if parts[3] == "3" else 0] = cat
         t = new.clone()
         if t.ndim >= 2 and parts[-1] == "weight" and old.shape[1] != new.shape[1]:
-            rows = idx[0]
-            t[rows] = 0  # old outputs read nothing of the new inputs
+            t[idx[0]] = 0  # old outputs read nothing of the new inputs
         t[torch.meshgrid(*idx, indexing="ij")] = old.to(t.dtype)
         out[key] = t
     return out
