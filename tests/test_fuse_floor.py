@@ -31,15 +31,18 @@ def _room_with_table():
     return depth, oid
 
 
-def _contaminated(depth, oid, share=0.5, seed=1, below_px=12):
+def _contaminated(depth, oid, share=0.5, seed=1, below_px=12, all_near_from_u=None):
     """Samples of the depth map where ``share`` of the floor's beams read the range of the
-    floor ``below_px`` lower in the image (the nearer floor in the beam's lower skirt)."""
+    floor ``below_px`` lower in the image (the nearer floor in the beam's lower skirt);
+    with ``all_near_from_u``, every floor beam right of that image column does."""
     smp, dirs = _samples(depth, noise=0.005)
     rng = np.random.default_rng(seed)
     j = smp.uv[:, 0].astype(int)
     i = smp.uv[:, 1].astype(int)
     on_floor = oid[i, j] == 1
     near = on_floor & (rng.random(smp.k) < share)
+    if all_near_from_u is not None:
+        near |= on_floor & (j >= all_near_from_u)
     i2 = np.clip(i + below_px, 0, H - 1)
     rho_near = depth[i2, j] / CAM.pixel_rays()[i2, j, 2]
     rho = np.where(near, np.minimum(rho_near, smp.range_m), smp.range_m)
@@ -65,6 +68,35 @@ def test_floor_height_from_the_upper_quantile_of_the_returns():
     assert not fl.mask[oid == 3].any()  # the table top
     rel = np.abs(fl.depth_m[fl.mask] - depth[fl.mask]) / depth[fl.mask]
     assert np.percentile(rel, 95) < 0.01
+
+
+def test_floor_grows_up_to_image_edges_past_beams_that_read_too_near():
+    """Every floor beam in the right half of the image reads too near, so no return there
+    sees the floor: the support of the returns alone keeps little of that half; grown up to
+    the image's edges the floor covers it, and stops at the box and the table top, which
+    stand in front of the plane (their pixels are not taken, the depth on the mask stays
+    within 1 % of the truth)."""
+    from mmfusion.fuse.planes import image_edges
+    from mmfusion.fuse.spread import gray01
+
+    depth, oid = _room_with_table()
+    smp, _ = _contaminated(depth, oid, share=0.2, all_near_from_u=W // 2)
+    lit = np.ones((H, W), np.float32)
+    rays = CAM.pixel_rays().astype(np.float32)
+    right = _floor_pixels(oid) & (np.arange(W) >= W // 2)[None, :]
+    seeded = floor_plane(depth.astype(np.float32), rays, UP, lit, smp, 4.0)
+    edges = image_edges(gray01(_rgb(oid)), lit)
+    grown = floor_plane(depth.astype(np.float32), rays, UP, lit, smp, 4.0, edges, 0.05)
+    assert seeded is not None and grown is not None
+    assert np.mean(seeded.mask[right]) < 0.5, np.mean(seeded.mask[right])
+    assert np.mean(grown.mask[right]) > 0.9, np.mean(grown.mask[right])
+    assert not grown.mask[oid >= 2].any()  # the box face and the table top
+    assert abs(grown.height_m - FLOOR_Y) < 0.02, grown.height_m
+    rel = np.abs(grown.depth_m - depth) / depth
+    floor = _floor_pixels(oid)
+    # on the floor: the height's error; off it (the wall's foot) within the tolerance
+    assert np.percentile(rel[grown.mask & floor], 99) < 0.02
+    assert np.mean(grown.mask[~floor]) < 0.01 and np.all(rel[grown.mask & ~floor] < 0.05 + 0.02)
 
 
 def test_no_floor_without_up_or_in_the_dark():

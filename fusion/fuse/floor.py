@@ -22,7 +22,13 @@ the returns inside the net's floor region is the floor's height.
 4. kept where a return that sees the floor (height within max(3 cm, 2 %) of h) lies
    within :data:`SUPPORT_BEAMS` footprint radii, in connected pieces of at least
    :data:`MIN_PIECE` of the image: the floor is where mmWave itself sees it;
-5. its depth along each pixel's ray: z = h / (-(r . up)) r_z.
+5. its depth along each pixel's ray: z = h / (-(r . up)) r_z;
+6. with image edges given, grown from those pieces over the connected lit pixels, not
+   on an image edge, where the net sees nothing in front of the plane (aligned depth at
+   least (1 - ``rel_tol``) times the plane's): the floor goes on wherever nothing stands
+   on it, up to the edges the camera sees (a chair's legs, the foot of a wall). The
+   support of step 4 only seeds it: a grazing floor's beams that read too near leave
+   floor without a floor-seeing return (:func:`grow_floor`).
 """
 
 from __future__ import annotations
@@ -75,11 +81,28 @@ def normals(points: np.ndarray, step: int = NORMAL_STEP_PX) -> np.ndarray:
     return cv2.resize(n, (w, h), interpolation=cv2.INTER_NEAREST)
 
 
+def grow_floor(seed: np.ndarray, plane_z: np.ndarray, aligned: np.ndarray, lit: np.ndarray,
+               edges: np.ndarray, rel_tol: float) -> np.ndarray:
+    """``[H, W] bool``: the connected components (4-connected) of the lit pixels off
+    ``edges`` where ``aligned`` depth >= (1 - ``rel_tol``) x ``plane_z`` (nothing in front
+    of the plane), that hold a pixel of ``seed``; ``seed`` included. Depths [m], all
+    ``[H, W]``; ``plane_z`` NaN where the ray does not meet the plane."""
+    with np.errstate(invalid="ignore"):
+        cand = (lit >= 0.5) & ~edges & np.isfinite(plane_z) & (aligned >= (1.0 - rel_tol) * plane_z)
+    cand |= seed
+    _, lab = cv2.connectedComponents(cand.astype(np.uint8), connectivity=4)
+    keep = np.unique(lab[seed])
+    return np.isin(lab, keep[keep > 0])
+
+
 def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
-                samples: DepthSamples, beam_r: float) -> Floor | None:
+                samples: DepthSamples, beam_r: float, edges: np.ndarray | None = None,
+                rel_tol: float = 0.05) -> Floor | None:
     """The floor (module docstring) from the aligned net depth ``[H, W]`` [m], the unit
     pixel rays ``[H, W, 3]``, up (camera frame), the lit map ``[H, W]`` in [0, 1] and the
-    mmWave returns; None when there is none (no up, too few floor pixels or returns)."""
+    mmWave returns; None when there is none (no up, too few floor pixels or returns).
+    With ``edges`` (``[H, W] bool`` image edges) the floor is grown up to them (step 6,
+    tolerance ``rel_tol``)."""
     if up is None or samples.k == 0:
         return None
     u = np.asarray(up, dtype=np.float64)
@@ -117,5 +140,7 @@ def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
     mask = big[lab]
     if not mask.any():
         return None
+    if edges is not None:
+        mask = grow_floor(mask, depth, aligned, lit, edges, rel_tol)
     return Floor(mask, np.where(mask, depth, np.nan).astype(np.float32), h,
                  float(np.mean(samples.confidence[sees])))

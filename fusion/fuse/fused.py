@@ -37,8 +37,9 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
 6. The floor (:mod:`mmfusion.fuse.floor`, when up is known): the net's lowest horizontal
    surface where the image is lit, at the height an upper quantile of mmWave's returns
    there gives (returns that read too near lie above the floor), kept where mmWave sees
-   the floor within two footprints; off panes. It joins the
-   ``plane`` source.
+   the floor within two footprints and grown from there up to the image's edges where
+   the aligned net sees nothing in front of the plane (``floor_grow``, tolerance
+   ``plane_rel_tol``); off panes. It joins the ``plane`` source.
 
 The output depth is the reliability-weighted blend of the RGB and mmWave depths, the
 plane's depth on panes; the source map says which dominated each pixel.
@@ -84,6 +85,7 @@ FUSED_DEFAULTS: dict = {
     "depth_sigma_log": 0.1,
     "pane_holes": True,
     "floor_plane": True,
+    "floor_grow": True,
 }
 """Options of the ``fused`` fuser (see the module docstring; docs/fusion.md)."""
 
@@ -296,9 +298,9 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
         pane_seed = pane_seed | dark_seed
         veto = aligned / np.float32(1.0 - o["dark_veto_rel"])
         net_far_ref = np.where(lit < 0.5, veto, net_far_ref).astype(np.float32)
+    edges = image_edges(gray, lit) if gray is not None else np.zeros((h, w), bool)
     if o["planes"] and inputs.camera is not None and np.any(pane_seed):
         rays = _pixel_rays(inputs.camera)
-        edges = image_edges(gray, lit) if gray is not None else np.zeros((h, w), bool)
         strong = pane_seed & (conf >= o["pane_confidence"])
         pool = okk & (conf >= o["pane_confidence"])
         for pane in panes_from_seeds(smp, strong, smp.origin_m, pool):
@@ -315,7 +317,8 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
 
     # 6. the floor: a horizontal plane at the height mmWave's floor returns give
     if o["floor_plane"] and inputs.camera is not None:
-        fl = floor_plane(aligned, _pixel_rays(inputs.camera), inputs.up, lit, smp, beam_r)
+        fl = floor_plane(aligned, _pixel_rays(inputs.camera), inputs.up, lit, smp, beam_r,
+                         edges if o["floor_grow"] else None, o["plane_rel_tol"])
         if fl is not None:
             on = fl.mask & ~plane
             plane |= on
