@@ -1,0 +1,48 @@
+"""Render procedural training (or validation) rooms into shards, without training.
+
+The same shards ``mmfusion train-depthnet --seed S --images N`` renders into ``OUT/data``
+(:func:`mmfusion.vision.depth_data.build_split`, 50 rooms a shard, the default data spec:
+160x90, 8 spp; complete shards already there are kept, so a killed run resumes), for
+``scripts/train_on_shards.py``. Room i of ``--seed S`` has seed ``10000 S + i`` in the
+``train`` split and ``VAL_SEED_OFFSET + 10000 S + i`` in ``val``.
+
+Run: ``python scripts/render_rooms.py --out DIR --images N [--seed S] [--split train|val]
+[--workers W]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+
+def main(argv=None) -> int:
+    from tqdm import tqdm
+
+    from mmfusion.vision.depth_data import DataSpec, build_split
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", required=True, help="folder for the shards")
+    p.add_argument("--images", type=int, required=True, help="rooms to render (at most 10000)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--split", choices=("train", "val"), default="train")
+    p.add_argument("--workers", type=int, default=1, help="render processes")
+    args = p.parse_args(argv)
+    for name, ok, rule in (("--images", 1 <= args.images <= 10_000, "between 1 and 10000"),
+                           ("--seed", args.seed >= 0, ">= 0"), ("--workers", args.workers >= 1, ">= 1")):
+        if not ok:
+            print(f"{name}: must be {rule}", file=sys.stderr)
+            return 2
+    t0 = time.perf_counter()
+    quiet = not sys.stderr.isatty()
+    with tqdm(total=args.images, desc=f"{args.split} rooms", unit="room", disable=quiet) as bar:
+        paths = build_split(Path(args.out), args.split, args.images, args.seed, DataSpec(), bar.update,
+                            args.workers)
+    print(f"{len(paths)} shards in {args.out} ({time.perf_counter() - t0:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
