@@ -74,8 +74,10 @@ def test_floor_grows_up_to_image_edges_past_beams_that_read_too_near():
     """Every floor beam in the right half of the image reads too near, so no return there
     sees the floor: the support of the returns alone keeps little of that half; grown up to
     the image's edges the floor covers it, and stops at the box and the table top, which
-    stand in front of the plane (their pixels are not taken, the depth on the mask stays
-    within 1 % of the truth)."""
+    stand in front of the plane (none of their pixels is taken). The height is found
+    within 2 cm; on the floor the mask's depth is within 2 % of the truth, and the few
+    pixels it takes off the floor (at the wall's foot, under 1 % of the rest) within the
+    growth's 5 % tolerance plus that."""
     from mmfusion.fuse.planes import image_edges
     from mmfusion.fuse.spread import gray01
 
