@@ -78,3 +78,58 @@ def test_bench_bad_spec(tmp_path, bad, field):
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and field in lines[0], res.stderr
     assert not out.exists()
+
+
+QUICK = """
+fusers = ["mmwave"]
+seeds = [0, 1]
+sets = ["camera.width=96", "camera.height=54", "codebook.oversampling_h=1",
+        "codebook.oversampling_v=1"]
+
+[[scenes]]
+name = "two-walls"
+lights = ["on"]
+"""
+
+
+def test_bench_recomputes_cells_of_other_code_and_keeps_its_own(tmp_path):
+    """A cell whose JSON records other code (an earlier release) is computed again; a cell
+    of this code is kept as it is (not recomputed, file untouched)."""
+    import json
+
+    out = tmp_path / "out"
+    cmd, env = _bench(tmp_path, QUICK, out)
+    cmd = _main_cmd(cmd)
+    first = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+    assert first.returncode == 0, first.stderr
+    stale = out / "cells" / "two-walls__on__s0__mmwave.json"
+    kept = out / "cells" / "two-walls__on__s1__mmwave.json"
+    true_abs_rel = json.loads(stale.read_text())["abs_rel"]
+    row = json.loads(stale.read_text())
+    row.update(code_sha256="0" * 64, abs_rel=99.0)
+    stale.write_text(json.dumps(row))
+    kept_row = json.loads(kept.read_text())
+    kept_row["abs_rel"] = 42.0  # marks the file: a recomputed cell would lose the mark
+    kept.write_text(json.dumps(kept_row))
+    again = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr
+    redone = json.loads(stale.read_text())
+    assert redone["abs_rel"] == true_abs_rel and redone["code_sha256"] == kept_row["code_sha256"]
+    assert json.loads(kept.read_text())["abs_rel"] == 42.0
+    assert json.loads((out / "bench.json").read_text())["spec"]["fusers"] == ["mmwave"]
+
+
+def test_bench_refuses_a_folder_of_another_spec(tmp_path):
+    """The same --out with other --set overrides: one line naming --out, exit 2, and the
+    folder's files are left as they were."""
+    out = tmp_path / "out"
+    cmd, env = _bench(tmp_path, QUICK, out)
+    first = subprocess.run(_main_cmd(cmd), env=env, capture_output=True, text=True, timeout=600)
+    assert first.returncode == 0, first.stderr
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    cmd, env = _bench(tmp_path, QUICK.replace("camera.width=96", "camera.width=80"), out)
+    res = subprocess.run(_main_cmd(cmd), env=env, capture_output=True, text=True, timeout=600)
+    assert res.returncode == 2
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--out" in lines[0] and "another spec" in lines[0], res.stderr
+    assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before

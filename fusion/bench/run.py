@@ -3,8 +3,10 @@
 Each finished cell is written at once and atomically as ``cells/<key>.json`` (its
 metrics) and ``cells/<key>.npz`` (its depth and source maps); a group's shared images go
 to ``cells/<scene>__<lights>__s<seed>.npz``. A bench that is killed and started again
-skips the cells whose ``.json`` exists, so every cell is computed once. ``results.csv``,
-``report.md`` and the figures are rebuilt from the cell files after every group.
+skips the cells whose ``.json`` exists and was computed by the same code, so every cell is
+computed once; the folder's ``bench.json`` records the spec, and a folder of another spec
+is refused (:mod:`mmfusion.bench.provenance`). ``results.csv``, ``report.md`` and the
+figures are rebuilt from the cell files after every group.
 """
 
 from __future__ import annotations
@@ -94,12 +96,15 @@ def run_bench(spec: BenchSpec, out: Path, progress: bool | None = None) -> list[
     """Compute every missing cell of ``spec`` into ``out``; returns the report files."""
     from tqdm import tqdm
 
+    from mmfusion.bench.provenance import check_out, code_sha256, is_current, write_manifest
     from mmfusion.bench.report import write_reports
 
     out = Path(out)
+    check_out(out, spec)
+    code = code_sha256(spec)
     cells_dir = out / "cells"
     cells = spec.cells()
-    todo = [c for c in cells if not (cells_dir / f"{c.key}.json").exists()]
+    todo = [c for c in cells if not is_current(cells_dir / f"{c.key}.json", code)]
     show = sys.stderr.isatty() if progress is None else progress
     bar = tqdm(total=len(cells), initial=len(cells) - len(todo), desc="bench", unit="cell",
                disable=not show, file=sys.stderr)
@@ -111,6 +116,7 @@ def run_bench(spec: BenchSpec, out: Path, progress: bool | None = None) -> list[
         bar.set_postfix_str(f"{scene_stem(scene)} lights {lights}")
         result = _group_run(scene, lights, seed, spec.sets, spec.plugins)
         cells_dir.mkdir(parents=True, exist_ok=True)  # only once a run has succeeded
+        write_manifest(out, spec)
         lit = lit_cache.get((scene, seed))
         if lit is None:
             lit = result.rgb if lights == "on" else _lit_image(result)
@@ -126,7 +132,7 @@ def run_bench(spec: BenchSpec, out: Path, progress: bool | None = None) -> list[
             src = fused.source if fused.source is not None else np.zeros(fused.depth.shape, np.uint8)
             _save_npz(cells_dir / f"{cell.key}.npz", depth=fused.depth, source=src)
             row = {"scene": scene_stem(scene), "lights": lights, "seed": seed, "fuser": cell.fuser,
-                   "net_kind": result.net_kind or "", **metrics}
+                   "net_kind": result.net_kind or "", "code_sha256": code, **metrics}
             write_json(cells_dir / f"{cell.key}.json", _jsonable(row))
             bar.update(1)
         write_reports(spec, out)
