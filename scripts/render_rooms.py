@@ -3,8 +3,9 @@
 The same shards ``mmfusion train-depthnet --seed S --images N`` renders into ``OUT/data``
 (:func:`mmfusion.vision.depth_data.build_split`, 50 rooms a shard, the default data spec:
 160x90, 8 spp; complete shards already there are kept, so a killed run resumes), for
-``scripts/train_on_shards.py``. Room i of ``--seed S`` has seed ``10000 S + i`` in the
-``train`` split and ``VAL_SEED_OFFSET + 10000 S + i`` in ``val``.
+``scripts/train_on_shards.py``. Room i of ``--seed S`` has seed ``ROOMS_PER_SEED S + i`` in
+the ``train`` split and ``VAL_SEED_OFFSET + ROOMS_PER_SEED S + i`` in ``val``
+(:mod:`mmfusion.vision.depth_data`), so ``--images`` follows train-depthnet's rule.
 
 Run: ``python scripts/render_rooms.py --out DIR --images N [--seed S] [--split train|val]
 [--workers W]``.
@@ -21,16 +22,16 @@ from pathlib import Path
 def main(argv=None) -> int:
     from tqdm import tqdm
 
-    from mmfusion.vision.depth_data import DataSpec, build_split
+    from mmfusion.vision.depth_data import ROOMS_PER_SEED, DataSpec, build_split
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", required=True, help="folder for the shards")
-    p.add_argument("--images", type=int, required=True, help="rooms to render (at most 10000)")
+    p.add_argument("--images", type=int, required=True, help=f"rooms to render (< {ROOMS_PER_SEED})")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--split", choices=("train", "val"), default="train")
     p.add_argument("--workers", type=int, default=1, help="render processes")
     args = p.parse_args(argv)
-    for name, ok, rule in (("--images", 1 <= args.images <= 10_000, "between 1 and 10000"),
+    for name, ok, rule in (("--images", 1 <= args.images < ROOMS_PER_SEED, f"in [1, {ROOMS_PER_SEED})"),
                            ("--seed", args.seed >= 0, ">= 0"), ("--workers", args.workers >= 1, ">= 1")):
         if not ok:
             print(f"{name}: must be {rule}", file=sys.stderr)

@@ -96,7 +96,7 @@ def run_bench(spec: BenchSpec, out: Path, progress: bool | None = None) -> list[
     """Compute every missing cell of ``spec`` into ``out``; returns the report files."""
     from tqdm import tqdm
 
-    from mmfusion.bench.provenance import check_out, code_sha256, is_current, write_manifest
+    from mmfusion.bench.provenance import MANIFEST, check_out, code_sha256, is_current, write_manifest
     from mmfusion.bench.report import write_reports
 
     out = Path(out)
@@ -115,8 +115,10 @@ def run_bench(spec: BenchSpec, out: Path, progress: bool | None = None) -> list[
     for (scene, lights, seed), group in groups.items():
         bar.set_postfix_str(f"{scene_stem(scene)} lights {lights}")
         result = _group_run(scene, lights, seed, spec.sets, spec.plugins)
-        cells_dir.mkdir(parents=True, exist_ok=True)  # only once a run has succeeded
-        write_manifest(out, spec)
+        if not cells_dir.is_dir():  # only once a run has succeeded
+            cells_dir.mkdir(parents=True)
+        if not (out / MANIFEST).is_file():
+            write_manifest(out, spec)
         lit = lit_cache.get((scene, seed))
         if lit is None:
             lit = result.rgb if lights == "on" else _lit_image(result)

@@ -49,8 +49,11 @@ def _check(args) -> None:
         val = getattr(args, name)
         if val < lo:
             raise InputError(f"--{name.replace('_', '-')}", f"must be an integer >= {lo}, got {val}")
-    if args.images >= 10_000:
-        raise InputError("--images", "must be < 10000 (training and validation seeds stay disjoint)")
+    from mmfusion.vision.depth_data import ROOMS_PER_SEED
+
+    if args.images >= ROOMS_PER_SEED:
+        raise InputError("--images", f"must be < {ROOMS_PER_SEED} "
+                                     "(training and validation seeds stay disjoint)")
     if not args.lr > 0:
         raise InputError("--lr", f"must be > 0, got {args.lr}")
     if args.silog_lambda is not None and not 0.0 <= args.silog_lambda <= 1.0:

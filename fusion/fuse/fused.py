@@ -298,7 +298,7 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
         pane_seed = pane_seed | dark_seed
         veto = aligned / np.float32(1.0 - o["dark_veto_rel"])
         net_far_ref = np.where(lit < 0.5, veto, net_far_ref).astype(np.float32)
-    edges = image_edges(gray, lit) if gray is not None else np.zeros((h, w), bool)
+    edges = _edges(gray, lit, (h, w))
     if o["planes"] and inputs.camera is not None and np.any(pane_seed):
         rays = _pixel_rays(inputs.camera)
         strong = pane_seed & (conf >= o["pane_confidence"])
@@ -306,7 +306,7 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
         for pane in panes_from_seeds(smp, strong, smp.origin_m, pool):
             if not (is_upright(pane, inputs.up) and is_specular(pane, smp) and is_head_on(pane, smp)):
                 continue
-            mask, dp = grow_pane(pane, smp, rays, net_far_ref, mm, edges, o["plane_rel_tol"],
+            mask, dp = grow_pane(pane, smp, rays, net_far_ref, mm, edges(), o["plane_rel_tol"],
                                  o["pane_holes"], beam_r, lit)
             if np.mean(dark_seed[pane.seeds]) > 0.5 and not _sees_beyond(mask, dp, mm, o):
                 continue
@@ -318,7 +318,7 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     # 6. the floor: a horizontal plane at the height mmWave's floor returns give
     if o["floor_plane"] and inputs.camera is not None:
         fl = floor_plane(aligned, _pixel_rays(inputs.camera), inputs.up, lit, smp, beam_r,
-                         edges if o["floor_grow"] else None, o["plane_rel_tol"])
+                         edges() if o["floor_grow"] else None, o["plane_rel_tol"])
         if fl is not None:
             on = fl.mask & ~plane
             plane |= on
@@ -338,6 +338,18 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     source = np.where(np.isfinite(depth), source, SOURCE["none"]).astype(np.uint8)
     return FusedDetail(FusedDepth(depth, confidence, source), aligned, rgb_depth, mm, w_rgb,
                        lit, transparent, consistent.astype(np.float32), plane, (s, t))
+
+
+def _edges(gray: np.ndarray | None, lit: np.ndarray, shape: tuple[int, int]):
+    """A callable returning the image's edges ``[H, W] bool`` (none without an image),
+    computed on the first call only: the panes and the floor share them, and a frame
+    that needs neither does not pay for them."""
+
+    @functools.cache
+    def get() -> np.ndarray:
+        return image_edges(gray, lit) if gray is not None else np.zeros(shape, bool)
+
+    return get
 
 
 def _sees_beyond(mask: np.ndarray, dp: np.ndarray, mm: np.ndarray, o: dict) -> bool:

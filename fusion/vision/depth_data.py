@@ -29,9 +29,12 @@ from mmfusion.world.ground_truth import render_ground_truth
 
 SHARD = 50
 """Rooms per shard file."""
+ROOMS_PER_SEED = 10_000
+"""Room seeds of one ``--seed``: ``seed * ROOMS_PER_SEED + i``, so each ``--seed`` renders
+fewer than this many rooms of a split (``train-depthnet --images``)."""
 VAL_SEED_OFFSET = 1_000_000
-"""Validation rooms use seeds ``VAL_SEED_OFFSET + seed * 10_000 + i``, disjoint from the
-training seeds ``seed * 10_000 + i`` for fewer than 10 000 training rooms."""
+"""Validation rooms use seeds ``VAL_SEED_OFFSET + seed * ROOMS_PER_SEED + i``, disjoint
+from the training seeds ``seed * ROOMS_PER_SEED + i`` for fewer than ROOMS_PER_SEED rooms."""
 
 
 @dataclass(frozen=True)
@@ -51,7 +54,7 @@ class DataSpec:
 
 def room_seed(split: str, seed: int, i: int) -> int:
     """The procedural-room seed of sample ``i`` of ``split`` (``train`` or ``val``)."""
-    base = int(seed) * 10_000 + int(i)
+    base = int(seed) * ROOMS_PER_SEED + int(i)
     return base if split == "train" else VAL_SEED_OFFSET + base
 
 
