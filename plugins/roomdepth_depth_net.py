@@ -29,7 +29,7 @@ class RoomDepth(DepthNet):
                               "weights_only=True); \"\" = the shipped, sha256-checked weights",
                    "threads": "torch CPU threads while predicting (0 = leave torch's setting); 1 is "
                               "robust: on a busy machine OpenMP threads that spin-wait for each "
-                              "other make a 2-thread pass ~50x slower"}
+                              "other made a 2-thread pass hundreds of times slower here"}
 
     def __init__(self, **options):
         super().__init__(**options)

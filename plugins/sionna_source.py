@@ -89,7 +89,7 @@ class SionnaSource(ChannelSource):
         "deterministic": "Sionna's deterministic (Fibonacci) ray directions",
         "seed": "Sionna's sampling seed (-1 = drawn from the run's seed)",
         "xml": "trace this Mitsuba XML scene instead of the scene's objects",
-        "meshes": "trace these 'file=material' PLY/OBJ meshes instead",
+        "meshes": "trace these 'file.ply:material' PLY/OBJ meshes instead",
         "files_frame": "frame of xml/meshes files",
         "thickness": "'material=metres' slab thicknesses",
         "see_through": "materials given the see-through pass for diffuse returns behind them",
