@@ -11,7 +11,8 @@ import numpy as np
 from mmfusion.fuse.align import align_ranges
 from mmfusion.fuse.fused import SOURCE, fuse_depth
 from mmfusion.fuse.masks import noise_sigma
-from mmfusion.fuse.planes import image_edges, is_head_on, is_specular, panes_from_seeds
+from mmfusion.fuse.planes import image_edges, is_head_on, is_specular, panes_from_seeds, returns_coplanar
+from mmfusion.metrics import abs_rel
 from tests.test_fusers import CAM, H, W, _inputs, _rgb, _samples, _scene
 
 
@@ -280,3 +281,53 @@ def test_a_reflection_the_net_sees_on_the_pane_joins_it():
     assert not dark[40:80, 60:200].any()
     assert not lit[60:120, 280:310].any() and not lit[:, 262:].any()
     assert lit[:, :60].all()
+
+
+def test_returns_on_one_plane_are_coplanar_and_a_specular_ring_is_not():
+    """:func:`returns_coplanar`: returns from a diffuse wall z = 4 m (1 cm range noise) lie
+    on one plane; returns of one specular point at 3.5 m seen by every beam (one range,
+    so on a sphere) do not; fewer than 3 returns cannot tell (True)."""
+    rng = np.random.default_rng(2)
+    vv, uu = np.mgrid[4:H:8, 4:W:8]
+    uv = np.stack([uu.ravel(), vv.ravel()], 1).astype(float)
+    dirs = CAM.rays(uv)
+    wall = align_ranges(4.0 / dirs[:, 2] + 0.01 * rng.standard_normal(len(uv)), dirs, np.zeros(3), CAM,
+                        np.full(len(uv), 0.9))
+    ring = align_ranges(np.full(len(uv), 3.5), dirs, np.zeros(3), CAM, np.full(len(uv), 0.9))
+    pane = panes_from_seeds(ring, dirs[:, 2] > np.cos(np.deg2rad(4.0)), np.zeros(3))[0]
+    everywhere = np.ones((H, W), bool)
+    assert returns_coplanar(pane, wall, everywhere)
+    assert not returns_coplanar(pane, ring, everywhere)
+    corner = np.zeros((H, W), bool)
+    corner[:8, :12] = True  # holds 2 returns
+    assert returns_coplanar(pane, ring, corner)
+
+
+def test_dark_pane_that_reflects_more_than_it_transmits():
+    """Lights off, a glass wall z = 2.7 m across the view that returns every beam from its
+    specular point (range 2.7 m through main lobe and sidelobes) and lets nothing back
+    through: mmWave never sees beyond the plane, but its returns lie on no one plane (a
+    diffuse wall's would), so it is a pane and covers the glass; without the coplanarity
+    rule (``dark_coplanar`` off) it is dropped and the glass takes the spread ring, read
+    too near."""
+    z = 2.7
+    depth, oid = _scene()
+    glass = depth > z
+    truth = np.where(glass, z, depth)
+    smp, _ = _samples(depth)
+    on_glass = glass[smp.uv[:, 1].astype(int), smp.uv[:, 0].astype(int)]
+    head_on = on_glass & (smp.directions[:, 2] > np.cos(np.deg2rad(4.0)))
+    assert head_on.sum() >= 3
+    smp2 = align_ranges(np.where(on_glass, z, smp.range_m), smp.directions, np.zeros(3), CAM,
+                        np.where(head_on, 0.95, 0.6))
+    net = np.random.default_rng(5).uniform(1, 10, (H, W))
+    inp = _inputs(net, _rgb(oid, lit=False), smp2)
+    det = fuse_depth(inp)
+    # the pane grows where mmWave does not see nearer than it; the ring's depths
+    # rho cos(theta) fall short of the plane by over 10 % beyond about 26 deg
+    assert np.mean(det.plane[glass]) > 0.7
+    assert np.mean(np.abs(det.fused.depth[glass] - z) < 0.05) > 0.7
+    off = fuse_depth(inp, {"dark_coplanar": False})
+    assert np.mean(off.plane[glass]) < 0.1
+    assert np.mean(np.abs(off.fused.depth[glass] - z) < 0.05) < 0.5
+    assert abs_rel(det.fused.depth, truth) < 0.5 * abs_rel(off.fused.depth, truth)

@@ -31,7 +31,8 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
    that region's convex hull that furniture cut off). The beam aimed along the normal
    must report the pane's range (head-on). In the dark (no image to tell what lies
    behind a return) any confident return may seed a pane; it is kept when mmWave itself
-   sees beyond the plane on most of the region, and the net only vetoes where its
+   sees beyond the plane on most of the region or (``dark_coplanar``) its returns there
+   lie on no one plane, as an opaque wall's would, and the net only vetoes where its
    aligned depth is clearly nearer than the plane.
 
 6. The floor (:mod:`mmfusion.fuse.floor`, when up is known): the net's lowest horizontal
@@ -57,7 +58,15 @@ from mmfusion.errors import InputError
 from mmfusion.fuse.align import DepthSamples, footprints_px, sample_image
 from mmfusion.fuse.floor import floor_plane
 from mmfusion.fuse.masks import ramp, rgb_lit
-from mmfusion.fuse.planes import grow_pane, image_edges, is_head_on, is_specular, is_upright, panes_from_seeds
+from mmfusion.fuse.planes import (
+    grow_pane,
+    image_edges,
+    is_head_on,
+    is_specular,
+    is_upright,
+    panes_from_seeds,
+    returns_coplanar,
+)
 from mmfusion.fuse.scale_fit import check_kind, fit_ls, fit_robust, target, to_depth
 from mmfusion.fuse.spread import gray01, guided, guided_blur_by_depth, normalized_blur
 from mmfusion.fusion_types import SOURCE_NAMES, FusedDepth
@@ -86,6 +95,7 @@ FUSED_DEFAULTS: dict = {
     "pane_holes": True,
     "floor_plane": True,
     "floor_grow": True,
+    "dark_coplanar": True,
 }
 """Options of the ``fused`` fuser (see the module docstring; docs/fusion.md)."""
 
@@ -308,7 +318,7 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
                 continue
             mask, dp = grow_pane(pane, smp, rays, net_far_ref, mm, edges(), o["plane_rel_tol"],
                                  o["pane_holes"], beam_r, lit)
-            if np.mean(dark_seed[pane.seeds]) > 0.5 and not _sees_beyond(mask, dp, mm, o):
+            if np.mean(dark_seed[pane.seeds]) > 0.5 and not _dark_pane(pane, mask, dp, mm, smp, o):
                 continue
             mask &= ~plane
             plane |= mask
@@ -352,16 +362,22 @@ def _edges(gray: np.ndarray | None, lit: np.ndarray, shape: tuple[int, int]):
     return get
 
 
-def _sees_beyond(mask: np.ndarray, dp: np.ndarray, mm: np.ndarray, o: dict) -> bool:
-    """Whether mmWave sees through a pane found in the dark: on at least half of its
-    region mmWave has no return or one farther than the plane by more than
-    max(``transparent_m``, ``transparent_rel`` x depth) (a pane transmits; an opaque wall
-    seen head-on, or a plane fitted to it a little tilted, does not)."""
+def _dark_pane(pane, mask: np.ndarray, dp: np.ndarray, mm: np.ndarray, smp: DepthSamples,
+               o: dict) -> bool:
+    """Whether a plane found in the dark is a pane, not an opaque wall seen head-on: on
+    at least half of its region mmWave has no return or one farther than the plane by
+    more than max(``transparent_m``, ``transparent_rel`` x depth) (a pane transmits), or
+    (with ``dark_coplanar``) mmWave's returns in the region do not lie on one plane
+    (:func:`mmfusion.fuse.planes.returns_coplanar`: a diffuse wall returns from its whole
+    face; a pane that reflects more than it transmits shows its specular point, at one
+    range, in many beams)."""
     if not mask.any():
         return False
     with np.errstate(invalid="ignore"):
         beyond = ~np.isfinite(mm) | (mm - dp > np.maximum(o["transparent_m"], o["transparent_rel"] * dp))
-    return bool(np.mean(beyond[mask]) >= 0.5)
+    if np.mean(beyond[mask]) >= 0.5:
+        return True
+    return bool(o["dark_coplanar"]) and not returns_coplanar(pane, smp, mask)
 
 
 def _held_out_weight(smp, shape, lk, wk, aligned, mm_w, sig_sc, sig_mm, spacing) -> np.ndarray:

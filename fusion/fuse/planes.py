@@ -198,6 +198,23 @@ def is_specular(pane: Pane, samples: DepthSamples, cone_deg: float = CONE_DEG) -
     return support <= max(5, int(pane.seeds.size))
 
 
+def returns_coplanar(pane: Pane, samples: DepthSamples, mask: np.ndarray) -> bool:
+    """Whether mmWave's returns inside ``mask`` (``[H, W] bool``, a pane's region) lie on
+    one plane, as an opaque diffusely scattering surface's do: every point of its face
+    returns the beam aimed at it. A smooth pane returns only at its specular point (seen
+    at rho_perp through the beams' sidelobes, off any one plane) and what lies behind it.
+
+    The plane is the least-squares one through the returns' points (the smallest singular
+    vector); coplanar when their RMS distance to it is at most :data:`SUPPORT_TOL` at
+    rho_perp. Fewer than 3 returns cannot tell: True (no evidence of a pane)."""
+    inside = sample_image(mask.astype(np.uint8), samples.uv) > 0
+    pts = samples.points_m[inside & np.isfinite(samples.points_m).all(axis=1)]
+    if pts.shape[0] < 3:
+        return True
+    sv = np.linalg.svd(pts - pts.mean(axis=0), compute_uv=False)
+    return bool(sv[-1] / np.sqrt(pts.shape[0]) <= pane.rho_tol_m)
+
+
 def grow_pane(pane: Pane, samples: DepthSamples, rays: np.ndarray, net_depth: np.ndarray,
               mm_depth: np.ndarray, edges: np.ndarray, rel_tol: float, fill_holes: bool = False,
               mm_spread_px: float = 0.0, lit: np.ndarray | None = None
