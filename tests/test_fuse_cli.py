@@ -32,6 +32,15 @@ def _read_colmap_depth(path):
         np.frombuffer(parts[3], dtype="<f4").reshape(h, w)
 
 
+def _read_colmap_map(path):
+    """Independent reader of a COLMAP multi-channel map: header 'W&H&C&', then <f4, one
+    channel after the other, each row by row; returned [H, W, C]."""
+    raw = path.read_bytes()
+    parts = raw.split(b"&", 3)
+    w, h, c = (int(x) for x in parts[:3])
+    return np.moveaxis(np.frombuffer(parts[3], dtype="<f4").reshape(c, h, w), 0, -1)
+
+
 def _read_ply(path):
     raw = path.read_bytes()
     head, body = raw.split(b"end_header\n", 1)
@@ -61,6 +70,27 @@ def test_round_trip_and_exports(exported, tmp_path, capsys):
     assert [im.name for im in rec.images.values()] == ["rgb.png"]
     dm = _read_colmap_depth(out / "colmap" / "stereo" / "depth_maps" / "rgb.png.geometric.bin")
     np.testing.assert_allclose(dm, np.nan_to_num(depth, nan=0.0), atol=0)
+    nm = _read_colmap_map(out / "colmap" / "stereo" / "normal_maps" / "rgb.png.geometric.bin")
+    ok = np.isfinite(depth) & (depth > 0)
+    has_n = np.linalg.norm(nm, axis=-1) > 0
+    np.testing.assert_allclose(np.linalg.norm(nm[has_n], axis=-1), 1.0, atol=1e-5)
+    assert has_n.sum() > 0.9 * ok.sum() and not has_n[~ok].any()
+    # COLMAP's own stereo_fusion reads the workspace and puts every pixel's point where its
+    # depth says; its dense stages take pixel (row, col) at image point (col, row), half a
+    # pixel from the sparse model's centres (col + 0.5, row + 0.5)
+    opt = pycolmap.StereoFusionOptions()
+    opt.min_num_pixels = 1
+    (tmp_path / "colmap_fused").mkdir()
+    fused_rec = pycolmap.stereo_fusion(str(tmp_path / "colmap_fused"), str(out / "colmap"), options=opt)
+    pts = np.array([p.xyz for p in fused_rec.points3D.values()])
+    assert pts.shape[0] > 0.95 * ok.sum()
+    vv, uu = np.nonzero(ok)
+    rays = result.setup.camera.rays(np.stack([uu, vv], 1).astype(np.float64))
+    mine = rays * (depth[ok] / rays[:, 2])[:, None]
+    from scipy.spatial import cKDTree
+
+    gap, _ = cKDTree(mine).query(pts)
+    assert gap.max() < 1e-4, gap.max()  # [m]
     # PLY: one vertex per pixel with a depth, z = the depth
     v = _read_ply(out / "fused.ply")
     ok = np.isfinite(depth) & (depth > 0)
@@ -80,7 +110,9 @@ def _bad_ranges(folder, tmp_path, **change):
 @pytest.mark.parametrize("case,field", [
     ("nan_dirs", "ranges.directions"), ("short_ranges", "ranges.range_m"),
     ("camera_size", "--camera"), ("unreadable_image", "--rgb"), ("unknown_fuser", "fuser"),
-    ("zero_up", "ranges.up"),
+    ("zero_up", "ranges.up"), ("distorted_colmap", "--export"), ("zero_focal", "--camera"),
+    ("text_directions", "ranges.directions"), ("threshold_shape", "ranges.threshold"),
+    ("negative_threshold", "ranges.threshold"), ("npz_net_depth", "--net-depth"),
 ])
 def test_bad_inputs(exported, tmp_path, capsys, case, field):
     result, folder = exported
@@ -94,6 +126,22 @@ def test_bad_inputs(exported, tmp_path, capsys, case, field):
         ranges = _bad_ranges(folder, tmp_path, range_m=result.ranges.range_m[:-1])
     elif case == "zero_up":
         ranges = _bad_ranges(folder, tmp_path, up=np.zeros(3))
+    elif case == "distorted_colmap":
+        camera = tmp_path / "cameras.txt"
+        camera.write_text("1 OPENCV 96 54 40 40 48 27 -0.2 0.03 0 0\n")
+    elif case == "zero_focal":
+        camera = tmp_path / "cameras.txt"
+        camera.write_text("1 PINHOLE 96 54 0 0 48 27\n")
+    elif case == "text_directions":
+        ranges = _bad_ranges(folder, tmp_path, directions=np.full((result.beams.m, 3), "x"))
+    elif case == "threshold_shape":
+        ranges = _bad_ranges(folder, tmp_path, threshold=np.ones(result.beams.m + 1))
+    elif case == "negative_threshold":
+        ranges = _bad_ranges(folder, tmp_path, threshold=np.array(-1.0))
+    elif case == "npz_net_depth":
+        net = tmp_path / "net.npz"
+        np.savez(net, depth=np.ones((54, 96)))
+        extra = ["--net-depth", str(net)]
     elif case == "camera_size":
         camera = tmp_path / "cameras.txt"
         camera.write_text("1 PINHOLE 640 360 300 300 320 180\n")

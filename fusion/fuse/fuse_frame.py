@@ -32,7 +32,7 @@ def fuse_frame(rgb_path: Path, ranges_path: Path, camera_path: Path | None, out:
                net_kind: str = "metric", exports: tuple[str, ...] = (),
                plugins: tuple[str, ...] = ()) -> list[Path]:
     from mmfusion.config import resolve
-    from mmfusion.fuse.export import write_colmap_workspace, write_ply
+    from mmfusion.fuse.export import check_colmap_camera, write_colmap_workspace, write_ply
     from mmfusion.fuse.scale_fit import check_kind
     from mmfusion.fuse.user_io import load_camera, load_ranges, load_rgb, samples_from_file
     from mmfusion.fusion_types import FusionInputs
@@ -48,6 +48,8 @@ def fuse_frame(rgb_path: Path, ranges_path: Path, camera_path: Path | None, out:
     h, w = rgb.shape[:2]
     config = resolve({}, {}, {"camera": {"width": w, "height": h}})
     camera = load_camera(camera_path, w, h, build_setup(config).camera)
+    if "colmap" in exports:
+        check_colmap_camera(camera)
     data = load_ranges(ranges_path)
     samples = samples_from_file(data, camera)
     if net_depth is not None:
@@ -56,6 +58,9 @@ def fuse_frame(rgb_path: Path, ranges_path: Path, camera_path: Path | None, out:
             net = np.load(net_depth, allow_pickle=False)
         except (OSError, ValueError) as exc:
             raise InputError("--net-depth", f"cannot read {net_depth} ({exc})") from None
+        if not isinstance(net, np.ndarray) or not (np.issubdtype(net.dtype, np.integer)
+                                                   or np.issubdtype(net.dtype, np.floating)):
+            raise InputError("--net-depth", f"{net_depth} must hold one .npy array of real numbers")
         if net.shape != (h, w):
             raise InputError("--net-depth", f"must be [H={h}, W={w}] like the image, got {net.shape}")
         net = net.astype(np.float32)

@@ -72,6 +72,10 @@ def load_ranges(path: Path) -> dict:
     unknown = set(data) - set(RANGES_KEYS)
     if unknown:
         raise InputError(f"ranges.{sorted(unknown)[0]}", f"unknown array (known: {', '.join(RANGES_KEYS)})")
+    for key, a in data.items():
+        if not (np.issubdtype(a.dtype, np.integer) or np.issubdtype(a.dtype, np.floating)) or a.size == 0:
+            raise InputError(f"ranges.{key}", f"must be a non-empty array of real numbers, got dtype "
+                                              f"{a.dtype} and shape {a.shape}")
     for key in ("directions", "range_m"):
         if key not in data:
             raise InputError(f"ranges.{key}", "missing (required)")
@@ -97,6 +101,17 @@ def load_ranges(path: Path) -> dict:
         raise InputError("ranges.confidence", "must be in [0, 1]")
     if "strength" in data and "threshold" not in data:
         raise InputError("ranges.threshold", "is needed with ranges.strength")
+    if "strength" in data and not np.all(np.isnan(data["strength"]) | (np.isfinite(data["strength"])
+                                                                         & (data["strength"] >= 0))):
+        raise InputError("ranges.strength", "must be >= 0 [W] or NaN (no return)")
+    if "threshold" in data:
+        t = data["threshold"].astype(np.float64).reshape(-1)
+        if t.size not in (1, m):
+            raise InputError("ranges.threshold",
+                             f"must be one number or [M={m}], got {data['threshold'].shape}")
+        if not np.all(np.isfinite(t) & (t > 0)):
+            raise InputError("ranges.threshold", "must be finite and > 0")
+        data["threshold"] = t if t.size == m else float(t[0])
     off = data.get("array_offset_m", np.zeros(3)).astype(np.float64).reshape(-1)
     if off.shape != (3,) or not np.all(np.isfinite(off)):
         raise InputError("ranges.array_offset_m", "must be 3 finite numbers [m]")
@@ -166,7 +181,12 @@ def camera_from_colmap(model: str, width: int, height: int, params: list[float])
         model, params = "PINHOLE", [f, f, cx, cy]
     if model not in ("PINHOLE", "OPENCV"):
         raise InputError("--camera", f"model {model} is not supported (PINHOLE, SIMPLE_PINHOLE, OPENCV)")
-    fx, fy = params[0], params[1]
+    fx, fy, cx, cy = (float(v) for v in params[:4])
+    if not all(np.isfinite(v) and v > 0 for v in (fx, fy)):
+        raise InputError("--camera", f"focal lengths must be finite and > 0 px, got fx={fx}, fy={fy}")
+    if not (0 < cx < width and 0 < cy < height):
+        raise InputError("--camera", f"the principal point ({cx}, {cy}) must lie inside the "
+                                     f"{width}x{height} image")
     fov = float(np.rad2deg(2 * np.arctan(width / 2 / fx)))
     aspect = float((width / 2 / fx) / (height / 2 / fy))
     return Camera(model, int(width), int(height), tuple(float(v) for v in params), fov, aspect)
