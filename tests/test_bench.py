@@ -69,6 +69,10 @@ def test_bench_kill_and_resume(tmp_path):
     ('fusers = ["nope"]\n[[scenes]]\nname = "two-walls"\n', "spec.fusers"),
     ('[[scenes]]\nname = "no-such-scene"\n', "spec.scenes[0].name"),
     ('[[scenes]]\nname = "two-walls"\nlights = ["dim"]\n', "spec.scenes[0].lights"),
+    ('fusers = ["mmwave", "mmwave"]\n[[scenes]]\nname = "two-walls"\n', "spec.fusers"),
+    ('seeds = [0, 0]\n[[scenes]]\nname = "two-walls"\n', "spec.seeds"),
+    ('[[scenes]]\nname = "two-walls"\n[[scenes]]\nname = "two-walls"\nlights = ["off"]\n',
+     "spec.scenes[1].name"),
 ])
 def test_bench_bad_spec(tmp_path, bad, field):
     out = tmp_path / "out"
@@ -133,3 +137,30 @@ def test_bench_refuses_a_folder_of_another_spec(tmp_path):
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and "--out" in lines[0] and "another spec" in lines[0], res.stderr
     assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+
+
+def test_code_hash_follows_the_plugin_modules_of_the_spec(tmp_path, monkeypatch):
+    """A cell's ``code_sha256`` changes when a plugin module the spec loads is edited (so
+    a resumed bench recomputes its cells), and covers the built-in plugins' package."""
+    from mmfusion.bench import provenance
+    from mmfusion.bench.spec import BenchSpec
+
+    mod = tmp_path / "my_bench_plugin.py"
+    mod.write_text("VALUE = 1\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    spec = BenchSpec((("two-walls", ("on",)),), ("mmwave",), (0,), (), ("my_bench_plugin",))
+    first = provenance.code_sha256(spec)
+    assert provenance.code_sha256(spec) == first
+    mod.write_text("VALUE = 2\n")
+    assert provenance.code_sha256(spec) != first
+    bare = BenchSpec((("two-walls", ("on",)),), ("mmwave",), (0,), ())
+    assert provenance.code_sha256(bare) != provenance.code_sha256(spec)
+    # the built-in plugins are hashed with the package
+    import mmfusion_plugins
+
+    provenance._package_sha256.cache_clear()
+    before = provenance._package_sha256()
+    monkeypatch.setattr(mmfusion_plugins, "__file__", str(tmp_path / "__init__.py"))
+    provenance._package_sha256.cache_clear()
+    assert provenance._package_sha256() != before
+    provenance._package_sha256.cache_clear()

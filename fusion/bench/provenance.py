@@ -4,12 +4,14 @@ same spec and the same code would compute again.
 - ``bench.json`` in the output folder records the spec (scenes with their lightings,
   fusers, seeds, ``--set`` overrides, plugins). A bench started into a folder that holds
   cells of another spec is refused, naming ``--out``, before anything is written.
-- Every cell's JSON records ``code_sha256``: the sha256 of the installed mmfusion
-  package's text files (:data:`CODE_SUFFIXES`: the code, the shipped scenes and bench
-  specs, the weights' record with their sha256) and of every scene file the spec names
-  by path. A cell computed by other code (another release, an edited scene file) is
-  computed again and its files replaced. Plugin modules and files a scene file refers
-  to (meshes) are not hashed.
+- Every cell's JSON records ``code_sha256``: the sha256 of the text files
+  (:data:`CODE_SUFFIXES`) of the installed mmfusion package (the code, the shipped scenes
+  and bench specs, the weights' record with their sha256) and of its built-in plugins
+  (``mmfusion_plugins``: the fusers, estimators, codebooks, sources and depth nets), of
+  the source file of every plugin module the spec loads, and of every scene file the spec
+  names by path. A cell computed by other code (another release, an edited plugin or
+  scene file) is computed again and its files replaced. Files a scene file refers to
+  (meshes) are not hashed.
 """
 
 from __future__ import annotations
@@ -35,17 +37,36 @@ def spec_record(spec) -> dict:
 @functools.lru_cache(maxsize=1)
 def _package_sha256() -> str:
     import mmfusion
+    import mmfusion_plugins
 
-    root = Path(mmfusion.__file__).resolve().parent
     h = hashlib.sha256()
-    for p in sorted(q for q in root.rglob("*") if q.suffix in CODE_SUFFIXES and q.is_file()):
-        h.update(p.relative_to(root).as_posix().encode() + b"\0" + p.read_bytes() + b"\0")
+    for pkg in (mmfusion, mmfusion_plugins):
+        root = Path(pkg.__file__).resolve().parent
+        for p in sorted(q for q in root.rglob("*") if q.suffix in CODE_SUFFIXES and q.is_file()):
+            h.update(f"{pkg.__name__}/{p.relative_to(root).as_posix()}".encode() + b"\0"
+                     + p.read_bytes() + b"\0")
     return h.hexdigest()
 
 
+def _module_file(name: str) -> Path | None:
+    """The source file of an importable plugin module (None if it has none)."""
+    import importlib.util
+
+    try:
+        found = importlib.util.find_spec(name)
+    except (ImportError, ValueError):
+        return None
+    origin = getattr(found, "origin", None)
+    return Path(origin) if origin and Path(origin).is_file() else None
+
+
 def code_sha256(spec) -> str:
-    """sha256 of the package's text files and of the scene files ``spec`` names by path."""
+    """sha256 of the packages' text files, the spec's plugin modules and the scene files
+    ``spec`` names by path."""
     h = hashlib.sha256(_package_sha256().encode())
+    for name in spec.plugins:
+        p = _module_file(name)
+        h.update(name.encode() + b"\0" + (p.read_bytes() if p is not None else b"") + b"\0")
     for scene, _ in spec.scenes:
         p = Path(scene)
         if p.suffix == ".toml" and p.is_file():

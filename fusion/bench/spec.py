@@ -93,6 +93,14 @@ def load_spec(arg: str | None) -> BenchSpec:
     return parse_spec(read_toml(path), str(path))
 
 
+def _no_repeats(field: str, values: list) -> None:
+    seen = set()
+    for v in values:
+        if v in seen:
+            raise InputError(field, f"lists {v!r} twice")
+        seen.add(v)
+
+
 def parse_spec(doc: dict, where: str = "spec") -> BenchSpec:
     from mmfusion.api import load_scene
     from mmfusion.registry import Registry
@@ -110,10 +118,12 @@ def parse_spec(doc: dict, where: str = "spec") -> BenchSpec:
     for f in fusers:
         if f not in known:
             raise InputError("spec.fusers", f"unknown fuser {f!r} (known: {', '.join(known)})")
+    _no_repeats("spec.fusers", fusers)
     seeds = doc.get("seeds", [0])
     if not isinstance(seeds, list) or not seeds or not all(
             isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in seeds):
         raise InputError("spec.seeds", "must be a non-empty list of integers >= 0")
+    _no_repeats("spec.seeds", seeds)
     sets = doc.get("sets", [])
     if not isinstance(sets, list) or not all(isinstance(s, str) for s in sets):
         raise InputError("spec.sets", "must be a list of KEY=VALUE strings")
@@ -130,9 +140,15 @@ def parse_spec(doc: dict, where: str = "spec") -> BenchSpec:
         lights = s.get("lights", ["on"])
         if not isinstance(lights, list) or not lights or any(lt not in ("on", "off") for lt in lights):
             raise InputError(f"spec.scenes[{i}].lights", "must be a list of 'on' / 'off'")
+        _no_repeats(f"spec.scenes[{i}].lights", lights)
         try:
             load_scene(s["name"])
         except InputError as exc:
             raise InputError(f"spec.scenes[{i}].name", exc.rule) from None
+        stem = scene_stem(str(s["name"]))
+        for j, (other, _) in enumerate(scenes):
+            if scene_stem(other) == stem:
+                raise InputError(f"spec.scenes[{i}].name", f"{s['name']!r} has the short name {stem!r} "
+                                 f"of spec.scenes[{j}] ({other!r}); cells are named by it, so rename one")
         scenes.append((str(s["name"]), tuple(lights)))
     return BenchSpec(tuple(scenes), tuple(fusers), tuple(seeds), tuple(sets), tuple(plugins))
