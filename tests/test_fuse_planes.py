@@ -331,3 +331,19 @@ def test_dark_pane_that_reflects_more_than_it_transmits():
     assert np.mean(off.plane[glass]) < 0.1
     assert np.mean(np.abs(off.fused.depth[glass] - z) < 0.05) < 0.5
     assert abs_rel(det.fused.depth, truth) < 0.5 * abs_rel(off.fused.depth, truth)
+
+
+def test_sidelobe_footprint_is_centred_on_the_pixel_holding_the_sample():
+    """A beam at uv (10.9, 5.9) (pixel centres at +0.5) lies in pixel (row 5, col 10): its
+    footprint disc must cover that pixel and be symmetric about it."""
+    from mmfusion.fuse.planes import Pane, _sidelobe_footprints
+
+    uv = np.array([[10.9, 5.9]])
+    d = CAM.rays(uv)
+    smp = align_ranges(np.array([3.0]), d, np.zeros(3), CAM, np.array([0.9]))
+    smp = dataclasses.replace(smp, footprint_px=np.array([1.0]))
+    pane = Pane(np.array([0.0, 0.0, 1.0]), 3.0, np.array([0]), 0.9, 3.0)
+    fp = _sidelobe_footprints(pane, smp, (H, W))
+    rows, cols = np.nonzero(fp)
+    assert fp[5, 10]
+    assert rows.mean() == 5.0 and cols.mean() == 10.0

@@ -310,7 +310,9 @@ def _sidelobe_footprints(pane: Pane, samples: DepthSamples, shape: tuple[int, in
     out = np.zeros(shape, np.uint8)
     for k in np.flatnonzero(np.abs(samples.range_m - pane.rho_m) <= pane.rho_tol_m):
         u, v = samples.uv[k]
-        cv2.circle(out, (int(round(u)), int(round(v))), max(1, int(round(samples.footprint_px[k]))), 1, -1)
+        # the pixel holding uv (u right, v down; pixel centres at +0.5) is (floor(u), floor(v))
+        r = max(1, int(round(samples.footprint_px[k])))
+        cv2.circle(out, (int(np.floor(u)), int(np.floor(v))), r, 1, -1)
     return out > 0
 
 
