@@ -164,3 +164,21 @@ def test_code_hash_follows_the_plugin_modules_of_the_spec(tmp_path, monkeypatch)
     provenance._package_sha256.cache_clear()
     assert provenance._package_sha256() != before
     provenance._package_sha256.cache_clear()
+
+
+def test_bench_refuses_a_folder_that_is_not_a_bench(tmp_path, capsys):
+    """``--out`` naming a run's result folder (or any non-empty folder without cells/) is
+    refused with one line naming ``--out``, and the folder is left as it was."""
+    from mmfusion.cli import main
+
+    out = tmp_path / "a-run"
+    out.mkdir()
+    (out / ".mmfusion-result").write_text('{"kind": "run", "mmfusion": "0.1.0"}')
+    (out / "depth.npy").write_bytes(b"x")
+    before = sorted((p.name, p.read_bytes()) for p in out.iterdir())
+    spec = tmp_path / "spec.toml"
+    spec.write_text('fusers = ["mmwave"]\n[[scenes]]\nname = "two-walls"\n')
+    rc = main(["bench", str(spec), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "--out" in err[0], err
+    assert sorted((p.name, p.read_bytes()) for p in out.iterdir()) == before

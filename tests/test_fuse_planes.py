@@ -286,7 +286,7 @@ def test_a_reflection_the_net_sees_on_the_pane_joins_it():
 def test_returns_on_one_plane_are_coplanar_and_a_specular_ring_is_not():
     """:func:`returns_coplanar`: returns from a diffuse wall z = 4 m (1 cm range noise) lie
     on one plane; returns of one specular point at 3.5 m seen by every beam (one range,
-    so on a sphere) do not; fewer than 3 returns cannot tell (True)."""
+    so on a sphere) do not; fewer than 4 returns cannot tell (True)."""
     rng = np.random.default_rng(2)
     vv, uu = np.mgrid[4:H:8, 4:W:8]
     uv = np.stack([uu.ravel(), vv.ravel()], 1).astype(float)

@@ -206,10 +206,11 @@ def returns_coplanar(pane: Pane, samples: DepthSamples, mask: np.ndarray) -> boo
 
     The plane is the least-squares one through the returns' points (the smallest singular
     vector); coplanar when their RMS distance to it is at most :data:`SUPPORT_TOL` at
-    rho_perp. Fewer than 3 returns cannot tell: True (no evidence of a pane)."""
+    rho_perp. Fewer than 4 returns cannot tell (3 points always lie on a plane): True,
+    no evidence of a pane."""
     inside = sample_image(mask.astype(np.uint8), samples.uv) > 0
     pts = samples.points_m[inside & np.isfinite(samples.points_m).all(axis=1)]
-    if pts.shape[0] < 3:
+    if pts.shape[0] < 4:
         return True
     sv = np.linalg.svd(pts - pts.mean(axis=0), compute_uv=False)
     return bool(sv[-1] / np.sqrt(pts.shape[0]) <= pane.rho_tol_m)
