@@ -179,8 +179,9 @@ def global_ls(inputs) -> FusedDepth:
 
 
 def _edge_weight(net_depth: np.ndarray, smp: DepthSamples, radius_px: float) -> np.ndarray:
-    """``[K]`` weight 1 / (1 + (range/median / 0.1)^2) of the net's relative depth range
-    inside each beam footprint (a depth edge in the footprint mixes surfaces)."""
+    """``[K]`` weight 1 / (1 + (rel / 0.1)^2), rel = (max - min) of the net's depth in a
+    square of side 2 ``radius_px`` + 1 around each sample, over the depth at the sample
+    (a depth edge in the footprint mixes surfaces)."""
     k = 2 * max(1, int(round(radius_px))) + 1
     ker = np.ones((k, k), np.uint8)
     d = np.nan_to_num(net_depth.astype(np.float32), nan=0.0)
