@@ -34,13 +34,15 @@ def _pooled(preds, truth) -> dict:
     return depth_metrics(np.asarray(preds), np.asarray(truth))
 
 
-def procedural(net, data: Path, rooms: int, seed: int, workers: int = 1, threads: int = 1) -> dict:
+def procedural(net, data: Path, rooms: int, seed: int, workers: int = 1, threads: int = 1,
+               rooms_version: int = 2) -> dict:
     from tqdm import tqdm
 
     from mmfusion.vision.depth_data import DataSpec, build_split, load_split
 
     with tqdm(total=rooms, desc="val rooms", unit="room", disable=not sys.stderr.isatty()) as bar:
-        paths = build_split(data, "val", rooms, seed, DataSpec(), bar.update, workers, threads)
+        paths = build_split(data, "val", rooms, seed, DataSpec(rooms_version=rooms_version), bar.update,
+                            workers, threads)
     val = load_split(paths)
     preds = np.stack([net.predict(im) for im in val["rgb"]])
     glass = val["depth_nearest"] < val["depth"] - 1e-3
@@ -119,6 +121,8 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--workers", type=int, default=1, help="processes rendering missing rooms")
     ap.add_argument("--out", default="results/eval_depthnet.json")
+    ap.add_argument("--rooms-version", type=int, default=2, choices=(1, 2),
+                    help="procedural generator version of the validation rooms")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     import drjit
@@ -131,7 +135,9 @@ def main() -> None:
     cache = Path(args.cache) if args.cache else render_cache_dir(resolve({}, {}, {"render": {}}))
     t0 = time.perf_counter()
     res = {"weights": args.weights or "shipped",
-           "procedural": procedural(net, Path(args.data), args.rooms, args.seed, args.workers, args.threads),
+           "rooms_version": args.rooms_version,
+           "procedural": procedural(net, Path(args.data), args.rooms, args.seed, args.workers, args.threads,
+                                    args.rooms_version),
            "conference": conference(net, cache)}
     res["eval_s"] = round(time.perf_counter() - t0, 1)
     out = Path(args.out)

@@ -30,17 +30,19 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--split", choices=("train", "val"), default="train")
     p.add_argument("--workers", type=int, default=1, help="render processes")
+    p.add_argument("--rooms-version", type=int, default=2, help="procedural generator version (1 or 2)")
     args = p.parse_args(argv)
     for name, ok, rule in (("--images", 1 <= args.images < ROOMS_PER_SEED, f"in [1, {ROOMS_PER_SEED})"),
-                           ("--seed", args.seed >= 0, ">= 0"), ("--workers", args.workers >= 1, ">= 1")):
+                           ("--seed", args.seed >= 0, ">= 0"), ("--workers", args.workers >= 1, ">= 1"),
+                           ("--rooms-version", args.rooms_version in (1, 2), "1 or 2")):
         if not ok:
             print(f"{name}: must be {rule}", file=sys.stderr)
             return 2
     t0 = time.perf_counter()
     quiet = not sys.stderr.isatty()
     with tqdm(total=args.images, desc=f"{args.split} rooms", unit="room", disable=quiet) as bar:
-        paths = build_split(Path(args.out), args.split, args.images, args.seed, DataSpec(), bar.update,
-                            args.workers)
+        paths = build_split(Path(args.out), args.split, args.images, args.seed,
+                            DataSpec(rooms_version=args.rooms_version), bar.update, args.workers)
     print(f"{len(paths)} shards in {args.out} ({time.perf_counter() - t0:.0f} s)")
     return 0
 

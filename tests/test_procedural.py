@@ -286,3 +286,29 @@ def test_sigterm_stops_the_rendering_workers_at_once_and_quietly(tmp_path):
     shards = sorted((out / "data").glob("*.npz"))
     if shards:
         assert len(load_split(shards)["seeds"]) == 50 * len(shards)
+
+
+def _facing_share(version: int, rooms: int = 40) -> float:
+    """Share of procedural rooms whose device looks toward the room's centre (the forward
+    direction (-sin yaw, cos yaw) within 90 deg of the bearing of (0, depth / 2))."""
+    import math
+
+    from mmfusion.vision.procedural import room_doc
+
+    facing = 0
+    for seed in range(1_000_000, 1_000_000 + rooms):
+        doc = room_doc(seed, version)
+        x, y = doc["device"]["position"][:2]
+        depth = float(doc["description"].split("(")[1].split(" x ")[1])
+        yaw = math.radians(doc["device"]["yaw_deg"])
+        facing += (-math.sin(yaw)) * (0.0 - x) + math.cos(yaw) * (depth / 2 - y) > 0
+    return facing / rooms
+
+
+def test_device_looks_into_the_room():
+    """The generator turns the device toward the room's centre in 75 % of its candidate
+    poses and keeps the farthest-seeing one in 80 % of the rooms, so nearly every view looks
+    into the room (version 2); version 1, kept to reproduce the shipped weights' data, had
+    the bearing 180 deg off and looked into the room in under half of them."""
+    assert _facing_share(2) >= 0.85
+    assert _facing_share(1) <= 0.6

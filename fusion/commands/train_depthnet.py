@@ -27,6 +27,8 @@ def add_arguments(p) -> None:
     p.add_argument("--batch", type=int, default=8, help="batch size (default 8)")
     p.add_argument("--lr", type=float, default=2e-3, help="peak learning rate (default 2e-3)")
     p.add_argument("--spp", type=int, default=8, help="render samples per pixel (default 8)")
+    p.add_argument("--rooms-version", type=int, default=2, metavar="V",
+                   help="procedural generator version (default 2; 1 = the shipped weights' rooms)")
     p.add_argument("--threads", type=int, default=1, help="torch and Dr.Jit CPU threads (default 1)")
     p.add_argument("--workers", type=int, default=1,
                    help="processes rendering the rooms at once, one 50-room shard each, each with "
@@ -44,6 +46,9 @@ def add_arguments(p) -> None:
 
 
 def _check(args) -> None:
+    from mmfusion.vision.procedural import check_version
+
+    check_version(args.rooms_version)
     for name, lo in (("images", 1), ("val_images", 0), ("epochs", 1), ("seed", 0), ("batch", 1),
                      ("spp", 1), ("threads", 1), ("workers", 1)):
         val = getattr(args, name)
@@ -87,7 +92,7 @@ def main(args) -> int:
 
     drjit.set_thread_count(args.threads)  # Mitsuba's LLVM backend (DRJIT_NUM_THREADS is not read)
     tty = sys.stderr.isatty()
-    spec = DataSpec(width=NET_WIDTH, height=NET_HEIGHT, spp=args.spp)
+    spec = DataSpec(width=NET_WIDTH, height=NET_HEIGHT, spp=args.spp, rooms_version=args.rooms_version)
 
     t0 = time.perf_counter()
     total = args.images + args.val_images
@@ -127,7 +132,9 @@ def main(args) -> int:
                     f"--batch {args.batch} --lr {args.lr} --spp {args.spp} --threads {args.threads}"
                     + (f" --silog-lambda {lam}" if args.silog_lambda is not None else "")
                     + (f" --width-mult {args.width_mult:g}" if args.width_mult != 1.0 else "")
-                    + (f" --init {args.init}" if args.init else "")),
+                    + (f" --init {args.init}" if args.init else "")
+                    + (f" --rooms-version {args.rooms_version}" if args.rooms_version != 2 else "")),
+        "rooms_version": args.rooms_version,
         "silog_lambda": lam,
         "images": args.images, "epochs": args.epochs, "seed": args.seed,
         "init_sha256": tspec.init_sha256(),

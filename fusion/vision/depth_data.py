@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from mmfusion.io.atomic import write_atomic
-from mmfusion.vision.procedural import opaque_scene, room_scene
+from mmfusion.vision.procedural import ROOMS_VERSION, opaque_scene, room_scene
 from mmfusion.world.camera import Camera
 from mmfusion.world.ground_truth import render_ground_truth
 
@@ -39,13 +39,15 @@ from the training seeds ``seed * ROOMS_PER_SEED + i`` for fewer than ROOMS_PER_S
 
 @dataclass(frozen=True)
 class DataSpec:
-    """What to render: size [px], samples per pixel, longest light path, field of view [deg]."""
+    """What to render: size [px], samples per pixel, longest light path, field of view
+    [deg], and the procedural generator's version (:data:`ROOMS_VERSION`)."""
 
     width: int = 160
     height: int = 90
     spp: int = 8
     max_depth: int = 4
     fov_deg: float = 100.0
+    rooms_version: int = ROOMS_VERSION
 
     def camera(self) -> Camera:
         """Pinhole camera of this size; aspect = width / height (square pixels)."""
@@ -62,7 +64,7 @@ def render_sample(room: int, spec: DataSpec, lights: str = "on") -> dict:
     """``{"rgb" [H,W,3] uint8, "depth" [H,W] f32, "depth_nearest" [H,W] f32}`` of room ``room``."""
     from mmfusion.vision.render import RenderSettings, render_scene
 
-    scene = room_scene(room)
+    scene = room_scene(room, spec.rooms_version)
     cam = spec.camera()
     r = render_scene(scene, cam, settings=RenderSettings(lights=lights, spp=spec.spp, seed=room,
                                                         max_depth=spec.max_depth))
@@ -139,7 +141,8 @@ def _is_complete(path: Path, seeds: np.ndarray, spec: DataSpec) -> bool:
     old = _read_shard(path) if path.is_file() else None
     return (old is not None and np.array_equal(old.get("seeds"), seeds)
             and old["rgb"].shape[1:3] == (spec.height, spec.width)
-            and int(old.get("spp", -1)) == spec.spp and int(old.get("max_depth", -1)) == spec.max_depth)
+            and int(old.get("spp", -1)) == spec.spp and int(old.get("max_depth", -1)) == spec.max_depth
+            and int(old.get("rooms_version", 1)) == spec.rooms_version)
 
 
 def _shard_task(task: tuple) -> int:
@@ -173,6 +176,7 @@ def _render_shards(todo: list, spec: DataSpec, progress: Callable[[int], None] |
             arrays["seeds"] = seeds
             arrays["spp"] = np.int64(spec.spp)
             arrays["max_depth"] = np.int64(spec.max_depth)
+            arrays["rooms_version"] = np.int64(spec.rooms_version)
             buf = io.BytesIO()
             np.savez(buf, **arrays)
             write_atomic(path, lambda fh, b=buf: fh.write(b.getvalue()))

@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from mmfusion.errors import InputError
 from mmfusion.world.scene import Scene, parse_scene
 
 ROOM_W_M = (3.0, 10.0)
@@ -324,7 +325,14 @@ def _segment_distance(x: float, y: float, x0: float, y0: float, x1: float, y1: f
     return math.hypot(x - x0 - t * dx, y - y0 - t * dy)
 
 
-def _device(room: _Room) -> dict:
+ROOMS_VERSION = 2
+"""Version of the procedural generator. 2 turns the device toward the room's centre in
+75 % of the candidate poses, as the comment in :func:`_device` says. 1 (the data of the
+shipped ``roomdepth`` weights) had a sign error there and turned those poses *away* from
+the centre, toward the nearest wall behind the device; every other draw is the same."""
+
+
+def _device(room: _Room, version: int = ROOMS_VERSION) -> dict:
     rng = room.rng
     for _ in range(200):
         x = rng.uniform(-room.w / 2 + 0.3, room.w / 2 - 0.3)
@@ -332,8 +340,13 @@ def _device(room: _Room) -> dict:
         if (all(math.hypot(x - fx, y - fy) > fr + DEVICE_CLEARANCE_M for fx, fy, fr in room.footprints)
                 and all(_segment_distance(x, y, *p) > DEVICE_CLEARANCE_M for p in room.panes)):
             break
-    # look roughly into the room (toward its centre) most of the time
-    to_centre = math.degrees(math.atan2(-(room.d / 2 - y), -(0.0 - x)))  # yaw of the centre
+    # look roughly into the room (toward its centre) most of the time. The device looks
+    # along (-sin yaw, cos yaw) (+yaw turns left from +y, :func:`device_rotation`), so the
+    # yaw toward the centre is the centre's bearing atan2(dy, dx) minus 90 deg
+    if version >= 2:
+        to_centre = math.degrees(math.atan2(room.d / 2 - y, 0.0 - x))
+    else:  # version 1: the bearing of the device seen from the centre (180 deg off)
+        to_centre = math.degrees(math.atan2(-(room.d / 2 - y), -(0.0 - x)))
     yaw = to_centre - 90.0 + rng.normal(0.0, 50.0) if rng.random() < 0.75 else rng.uniform(-180, 180)
     return {
         "position": [round(float(x), 4), round(float(y), 4), round(float(rng.uniform(*DEVICE_Z_M)), 4)],
@@ -343,7 +356,7 @@ def _device(room: _Room) -> dict:
     }
 
 
-def room_doc(seed: int) -> dict:
+def room_doc(seed: int, version: int = ROOMS_VERSION) -> dict:
     """The scene document (docs/scenes.md format) of procedural room ``seed``.
 
     Of :data:`VIEW_CANDIDATES` random device poses, the one that sees farthest (largest
@@ -365,7 +378,8 @@ def room_doc(seed: int) -> dict:
         "description": f"procedural room, seed {int(seed)} ({w:.1f} x {d:.1f} x {h:.1f} m)",
         "objects": room.objects,
     }
-    devices = [_device(room) for _ in range(VIEW_CANDIDATES)]
+    check_version(version)
+    devices = [_device(room, version) for _ in range(VIEW_CANDIDATES)]
     pick = int(rng.integers(VIEW_CANDIDATES))
     if rng.random() < 0.8:
         pick = int(np.argmax([_median_depth({**doc, "device": dev}) for dev in devices]))
@@ -390,9 +404,15 @@ def _median_depth(doc: dict) -> float:
     return float(np.nanmedian(gt.depth_m))
 
 
-def room_scene(seed: int) -> Scene:
-    """Procedural room ``seed`` parsed into a :class:`Scene`."""
-    return parse_scene(room_doc(seed), source=f"procedural-{int(seed)}")
+def room_scene(seed: int, version: int = ROOMS_VERSION) -> Scene:
+    """Procedural room ``seed`` (generator ``version``) parsed into a :class:`Scene`."""
+    return parse_scene(room_doc(seed, version), source=f"procedural-{int(seed)}")
+
+
+def check_version(version, field: str = "--rooms-version") -> None:
+    """Refuse a generator version other than 1 or 2 (:data:`ROOMS_VERSION`)."""
+    if version not in (1, 2) or isinstance(version, bool):
+        raise InputError(field, f"must be 1 or 2 (the procedural generator's version), got {version!r}")
 
 
 def opaque_scene(scene: Scene) -> Scene:
