@@ -114,6 +114,26 @@ def test_resume_refuses_another_width(tmp_path):
     assert net.width == 1.0
 
 
+@pytest.mark.parametrize("change,name", [({"seed": 5}, "seed"), ({"lr": 0.1}, "lr"),
+                                         ({"batch": 2}, "batch")])
+def test_resume_refuses_other_settings(tmp_path, change, name):
+    """A run stopped after its first epoch is resumed only by the same settings: another
+    seed (other shuffles), peak learning rate (ignored by the saved schedule) or batch
+    size (other steps per epoch) is refused naming the setting, before any step."""
+    from mmfusion.errors import InputError
+
+    rng = np.random.default_rng(2)
+    data = {"rgb": rng.integers(0, 256, (8, 36, 48, 3), dtype=np.uint8),
+            "depth": rng.uniform(1.0, 5.0, (8, 36, 48)).astype(np.float32)}
+    spec = TrainSpec(epochs=2, batch=4, seed=3)
+    with pytest.raises(_Stop):
+        train(data, tmp_path, spec, on_epoch=_stop_after_first)
+    before = (tmp_path / "checkpoint.pt").read_bytes()
+    with pytest.raises(InputError, match=name):
+        train(data, tmp_path, TrainSpec(**{**dict(epochs=2, batch=4, seed=3), **change}))
+    assert (tmp_path / "checkpoint.pt").read_bytes() == before
+
+
 def test_training_is_repeatable_and_resumes_exactly(tmp_path):
     torch.set_num_threads(1)
     rng = np.random.default_rng(0)

@@ -36,6 +36,19 @@ SILOG_LAMBDA = 0.85
 GRAD_WEIGHT = 0.5
 
 
+def _run_record(spec, n: int) -> dict:
+    """The settings a checkpoint records beside ``n_images``/``epochs_total``/``silog_lambda``
+    /``width``, each of which a resume must share: the batch size, peak learning rate,
+    weight decay, seed and the starting weights' sha256 ("" = random)."""
+    return {"batch": int(spec.batch), "lr": float(spec.lr), "weight_decay": float(spec.weight_decay),
+            "seed": int(spec.seed), "init_sha256": spec.init_sha256() or ""}
+
+
+def _as_plain(v):
+    """A checkpoint value as a plain Python number or string (tensors from older saves)."""
+    return v.item() if hasattr(v, "item") else v
+
+
 @dataclass(frozen=True)
 class TrainSpec:
     """Hyper-parameters: epochs, batch size, peak learning rate, weight decay, seed,
@@ -141,11 +154,15 @@ def train(data: dict, out: Path, spec: TrainSpec,
     ck = _state_path(out)
     if ck.is_file():
         state = torch.load(str(ck), map_location="cpu", weights_only=True)
+        run = _run_record(spec, n)
+        # checkpoints written before a setting was recorded take the current value for it
+        differs = [k for k, v in run.items() if k in state and _as_plain(state[k]) != v]
         if (int(state["n_images"]) != n or int(state["epochs_total"]) != spec.epochs
                 or float(state.get("silog_lambda", SILOG_LAMBDA)) != spec.silog_lambda
-                or float(state.get("width", 1.0)) != spec.width):
-            raise InputError("--out", f"{ck} is from a run with other --images/--epochs/--silog-lambda/"
-                             "--width-mult; use another --out")
+                or float(state.get("width", 1.0)) != spec.width or differs):
+            raise InputError("--out", f"{ck} is from a run with other settings "
+                             f"({', '.join(differs) or '--images/--epochs/--silog-lambda/--width-mult'}); "
+                             "rerun it with the same command or use another --out")
         net.load_state_dict(state["model"])
         opt.load_state_dict(state["optim"])
         sched.load_state_dict(state["sched"])
@@ -175,7 +192,8 @@ def train(data: dict, out: Path, spec: TrainSpec,
         state = {"model": net.state_dict(), "optim": opt.state_dict(), "sched": sched.state_dict(),
                  "epoch": epoch + 1, "n_images": n, "epochs_total": spec.epochs,
                  "silog_lambda": spec.silog_lambda, "width": spec.width,
-                 "epoch_loss": torch.tensor(log["epochs"]), "train_s": log["train_s"]}
+                 "epoch_loss": torch.tensor(log["epochs"]), "train_s": log["train_s"],
+                 **_run_record(spec, n)}
         write_atomic(ck, lambda fh, s=state: torch.save(s, fh))
         if on_epoch:
             on_epoch(epoch, log["epochs"][-1])
