@@ -312,3 +312,15 @@ def test_cli_bad_input(cli, tmp_path, args):
     assert res.returncode == 2
     assert len(res.stderr.strip().splitlines()) == 1 and "error" in res.stderr
     assert not out.exists() and not list(tmp_path.iterdir())
+
+
+def test_a_seed_beyond_32_bits_renders():
+    """Seeds are 64-bit (``run.seed``); Mitsuba's sampler takes the low 32 bits, so seed
+    2^32 renders the radiance of seed 0 (the sensor noise follows the full seed)."""
+    from mmfusion.api import load_scene
+
+    scene, _ = load_scene("two-walls")
+    cam = Camera.from_fov(100.0, 16 / 9, 32, 18)
+    big = render_scene(scene, cam, RenderSettings(spp=2, seed=2**32))
+    zero = render_scene(scene, cam, RenderSettings(spp=2, seed=0))
+    np.testing.assert_array_equal(big.radiance, zero.radiance)

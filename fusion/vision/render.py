@@ -51,7 +51,7 @@ class RenderSettings:
     Attributes:
         lights: ``on`` or ``off`` (switchable lights dimmed to their ``off_fraction``).
         spp: samples per pixel (> 0).
-        seed: seeds Mitsuba's sampler and the sensor noise.
+        seed: seeds Mitsuba's sampler (which takes 32 bits: seed mod 2^32) and the sensor noise.
         max_depth: longest light path in segments (>= 1, -1 = unlimited): 2 = direct
             light only, 4 (default) = up to two indirect bounces.
         variant: Mitsuba variant (``llvm_ad_rgb``: JIT-compiled, all CPU cores).
@@ -164,7 +164,7 @@ def render_radiance(scene, camera, settings: RenderSettings) -> tuple[np.ndarray
         mscene = build_scene(mi, scene, _sensor_dict(mi, proxy, settings.spp),
                              settings.lights == "on", settings.max_depth)
         t1 = time.perf_counter()
-        img = np.array(mi.render(mscene, spp=int(settings.spp), seed=int(settings.seed)),
+        img = np.array(mi.render(mscene, spp=int(settings.spp), seed=int(settings.seed) % 2**32),
                        dtype=np.float32)[..., :3]
         t2 = time.perf_counter()
     if proxy.maps is not None:
