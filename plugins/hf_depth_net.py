@@ -69,7 +69,7 @@ class HFDepth(DepthNet):
                 str(path), local_files_only=True)
             self._processor = transformers.AutoImageProcessor.from_pretrained(
                 str(path), local_files_only=True)
-        except (OSError, ValueError, KeyError) as exc:
+        except (OSError, ValueError, KeyError, RuntimeError, _safetensors_error()) as exc:
             why = " ".join(str(exc).split())[:200]
             raise InputError("depth_net.path", f"{path}: cannot load the model ({why})") from None
         self._model.eval()
@@ -92,3 +92,12 @@ class HFDepth(DepthNet):
 @hookimpl
 def mmfusion_depth_nets():
     return [HFDepth]
+
+
+def _safetensors_error() -> type:
+    """safetensors' own error (a corrupt weights file), which is not an OSError."""
+    try:
+        from safetensors import SafetensorError
+    except ImportError:  # pragma: no cover - safetensors comes with torch's stack here
+        return OSError
+    return SafetensorError

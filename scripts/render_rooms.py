@@ -22,7 +22,7 @@ from pathlib import Path
 def main(argv=None) -> int:
     from tqdm import tqdm
 
-    from mmfusion.vision.depth_data import ROOMS_PER_SEED, DataSpec, build_split
+    from mmfusion.vision.depth_data import MAX_SEED, ROOMS_PER_SEED, DataSpec, build_split
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", required=True, help="folder for the shards")
@@ -33,7 +33,8 @@ def main(argv=None) -> int:
     p.add_argument("--rooms-version", type=int, default=2, help="procedural generator version (1 or 2)")
     args = p.parse_args(argv)
     for name, ok, rule in (("--images", 1 <= args.images < ROOMS_PER_SEED, f"in [1, {ROOMS_PER_SEED})"),
-                           ("--seed", args.seed >= 0, ">= 0"), ("--workers", args.workers >= 1, ">= 1"),
+                           ("--seed", 0 <= args.seed <= MAX_SEED, f"in [0, {MAX_SEED}]"),
+                           ("--workers", args.workers >= 1, ">= 1"),
                            ("--rooms-version", args.rooms_version in (1, 2), "1 or 2")):
         if not ok:
             print(f"{name}: must be {rule}", file=sys.stderr)

@@ -106,6 +106,21 @@ def test_wrong_shape_missing_file_and_sha256(tmp_path, random_weights):
     with pytest.raises(InputError, match="safetensors or .pt"):
         (tmp_path / "w.bin").write_bytes(b"x")
         load_net(tmp_path / "w.bin")
+    # a broken record beside the weights, NaN weights and non-string tensor names: one line
+    for record in ("{not json", "[1, 2]", '{"sha256": 5}'):
+        good.with_suffix(".json").write_text(record)
+        with pytest.raises(InputError, match="good.json") as exc:
+            load_net(good)
+        assert exc.value.field == "depth_net.weights"
+    good.with_suffix(".json").unlink()
+    nan = {k: v.clone() for k, v in load_file(str(good)).items()}
+    nan["head.weight"][0, 0, 0, 0] = float("nan")
+    torch.save(nan, tmp_path / "nan.pt")
+    with pytest.raises(InputError, match="NaN or inf"):
+        load_net(tmp_path / "nan.pt")
+    torch.save({**load_file(str(good)), 1: torch.zeros(1)}, tmp_path / "keys.pt")
+    with pytest.raises(InputError, match="string"):
+        load_net(tmp_path / "keys.pt")
 
 
 @pytest.mark.parametrize("img, what", [
@@ -249,7 +264,10 @@ def test_train_depthnet_bad_arguments_one_line(tmp_path, cli, capsys):
                         (["--silog-lambda", "nan"], "--silog-lambda"), (["--workers", "0"], "--workers"),
                         (["--width-mult", "0.1"], "--width-mult"), (["--width-mult", "nan"], "--width-mult"),
                         (["--width-mult", "1.1"], "--width-mult"),  # not a multiple of 0.25
-                        (["--width-mult", "3"], "--width-mult")):  # 3: 7.8 M parameters, over 5 M
+                        (["--width-mult", "3"], "--width-mult"),  # 3: 7.8 M parameters, over 5 M
+                        (["--seed", "100"], "--seed"), (["--images", "4", "--batch", "8"], "--batch"),
+                        (["--init", str(tmp_path / "none.safetensors")], "--init"),
+                        (["--rooms-version", "3"], "--rooms-version")):
         assert main(["train-depthnet", "--out", str(tmp_path / "t"), *args]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and field in err
@@ -341,3 +359,17 @@ def test_init_of_a_wider_net_is_refused_a_narrower_one_widened(tmp_path):
     assert net.width == 2.0 and len(log["epochs"]) == 1
     # the widened start: the old channels' weights are the narrow net's
     assert torch.allclose(net.stem[0].weight[:narrow.stem[0].out_channels], narrow.stem[0].weight, atol=1e-9)
+
+
+def test_hf_depth_corrupt_weights_one_line(tiny_dpt, registry, tmp_path):
+    """A model folder whose weights file is truncated is refused naming depth_net.path."""
+    import shutil
+
+    bad = tmp_path / "bad-dpt"
+    shutil.copytree(tiny_dpt, bad)
+    w = bad / "model.safetensors"
+    assert w.is_file()
+    w.write_bytes(w.read_bytes()[:100])
+    with pytest.raises(InputError) as exc:
+        registry.create("depth_net", "hf-depth", {"path": str(bad)})
+    assert exc.value.field == "depth_net.path"

@@ -319,3 +319,15 @@ def test_long_folder_names_still_get_temporaries(tmp_path):
     with atomic_output_dir(out, kind="run") as tmp:
         (tmp / "f").write_text("1")
     assert (out / "f").read_text() == "1" and (out / MARKER).is_file()
+
+
+def test_png16_saturates_far_and_infinite_depths(tmp_path):
+    """16-bit mm PNG: 70 m and +inf saturate at 65535, NaN / 0 / negative are 0 (invalid)."""
+    import cv2
+    import numpy as np
+
+    from mmfusion.io.atomic import write_png16_mm
+
+    p = write_png16_mm(tmp_path / "d.png", np.array([[70.0, np.inf, np.nan, 1.2344, 0.0, -1.0]]))
+    img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+    assert img.dtype == np.uint16 and img.tolist() == [[65535, 65535, 0, 1234, 0, 0]]

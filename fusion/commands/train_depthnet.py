@@ -54,8 +54,15 @@ def _check(args) -> None:
         val = getattr(args, name)
         if val < lo:
             raise InputError(f"--{name.replace('_', '-')}", f"must be an integer >= {lo}, got {val}")
-    from mmfusion.vision.depth_data import ROOMS_PER_SEED
+    from mmfusion.vision.depth_data import MAX_SEED, ROOMS_PER_SEED
 
+    if args.seed > MAX_SEED:
+        raise InputError("--seed", f"must be <= {MAX_SEED} (higher seeds' training rooms are the "
+                                   "validation rooms of seed 0 and up)")
+    if args.batch > args.images:
+        raise InputError("--batch", f"must be <= --images ({args.images}), got {args.batch}")
+    if args.init is not None and not Path(args.init).is_file():
+        raise InputError("--init", f"no such file: {args.init}")
     if args.images >= ROOMS_PER_SEED:
         raise InputError("--images", f"must be < {ROOMS_PER_SEED} "
                                      "(training and validation seeds stay disjoint)")

@@ -60,12 +60,14 @@ def write_npy(path: Path, array: np.ndarray) -> Path:
 def write_png16_mm(path: Path, metres: np.ndarray) -> Path:
     """Depth/range image as 16-bit PNG in millimetres, 0 = invalid (NYU convention).
 
-    NaN or non-positive values become 0; values above 65.535 m saturate at 65535.
+    NaN or non-positive values become 0; values above 65.535 m (+inf included) saturate at
+    65535.
     """
     import cv2
 
     m = np.asarray(metres, dtype=np.float64)
-    mm = np.where(np.isfinite(m) & (m > 0), np.round(m * 1000.0), 0.0)
+    with np.errstate(invalid="ignore"):
+        mm = np.where(~np.isnan(m) & (m > 0), np.round(np.minimum(m, 1e6) * 1000.0), 0.0)
     img = np.clip(mm, 0, 65535).astype(np.uint16)
     ok, buf = cv2.imencode(".png", img)
     if not ok:  # pragma: no cover - cv2 failure

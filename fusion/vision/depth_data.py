@@ -35,6 +35,9 @@ fewer than this many rooms of a split (``train-depthnet --images``)."""
 VAL_SEED_OFFSET = 1_000_000
 """Validation rooms use seeds ``VAL_SEED_OFFSET + seed * ROOMS_PER_SEED + i``, disjoint
 from the training seeds ``seed * ROOMS_PER_SEED + i`` for fewer than ROOMS_PER_SEED rooms."""
+MAX_SEED = 99
+"""Largest ``--seed``: the training rooms of seed S are ``S * ROOMS_PER_SEED + i``, so from
+seed ``VAL_SEED_OFFSET / ROOMS_PER_SEED`` = 100 on they would be validation rooms."""
 
 
 @dataclass(frozen=True)

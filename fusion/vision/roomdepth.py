@@ -181,12 +181,20 @@ def shipped_weights() -> Path:
     return Path(str(resources.files("mmfusion.datasets").joinpath("weights", f"{NAME}.safetensors")))
 
 
-def expected_sha256(path: Path) -> str | None:
-    """The sha256 recorded beside the weights (``<stem>.json``, key ``sha256``), or None."""
+def expected_sha256(path: Path, field: str = "depth_net.weights") -> str | None:
+    """The sha256 recorded beside the weights (``<stem>.json``, key ``sha256``), or None
+    when there is no such file; a record that is not a JSON object with a string
+    ``sha256`` is refused (``field``)."""
     meta = Path(path).with_suffix(".json")
     if not meta.is_file():
         return None
-    return json.loads(meta.read_text()).get("sha256")
+    try:
+        doc = json.loads(meta.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise InputError(field, f"{meta.name}: not a readable JSON record ({_short(exc)})") from None
+    if not isinstance(doc, dict) or not isinstance(doc.get("sha256"), str):
+        raise InputError(field, f"{meta.name}: must be a JSON object with a string sha256")
+    return doc["sha256"]
 
 
 def sha256_of(path: Path) -> str:
@@ -209,7 +217,7 @@ def load_state(path: Path | str, field: str = "depth_net.weights", check_hash: b
     if not path.is_file():
         raise InputError(field, f"no such file: {path}")
     if check_hash:
-        want = expected_sha256(path)
+        want = expected_sha256(path, field)
         if want is not None and sha256_of(path) != want:
             raise InputError(field, f"{path.name}: sha256 does not match {path.with_suffix('.json').name}")
     suffix = path.suffix.lower()
@@ -218,7 +226,7 @@ def load_state(path: Path | str, field: str = "depth_net.weights", check_hash: b
         from safetensors.torch import load_file
 
         try:
-            return load_file(str(path))
+            return _checked(load_file(str(path)), path, field)
         except (SafetensorError, OSError, ValueError) as exc:
             raise InputError(field, f"{path.name}: not a readable safetensors file ({_short(exc)})") from None
     if suffix in (".pt", ".pth"):
@@ -235,8 +243,19 @@ def load_state(path: Path | str, field: str = "depth_net.weights", check_hash: b
             obj = obj["model"]
         if not isinstance(obj, dict) or not all(isinstance(v, torch.Tensor) for v in obj.values()):
             raise InputError(field, f"{path.name}: must hold a state dict of tensors")
-        return obj
+        return _checked(obj, path, field)
     raise InputError(field, f"{path.name}: must be a .safetensors or .pt file")
+
+
+def _checked(state: dict, path: Path, field: str) -> dict:
+    """Refuse a state dict whose keys are not all strings or whose tensors are not finite
+    (NaN weights would give a NaN depth map, silently)."""
+    if not all(isinstance(k, str) for k in state):
+        raise InputError(field, f"{path.name}: every tensor name must be a string")
+    for k, v in state.items():
+        if v.is_floating_point() and not bool(torch.isfinite(v).all()):
+            raise InputError(field, f"{path.name}: tensor {k!r} holds NaN or inf")
+    return state
 
 
 def _short(exc: Exception) -> str:
