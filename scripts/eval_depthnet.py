@@ -35,14 +35,14 @@ def _pooled(preds, truth) -> dict:
 
 
 def procedural(net, data: Path, rooms: int, seed: int, workers: int = 1, threads: int = 1,
-               rooms_version: int = 2) -> dict:
+               rooms_version: int | None = None) -> dict:
     from tqdm import tqdm
 
     from mmfusion.vision.depth_data import DataSpec, build_split, load_split
 
     with tqdm(total=rooms, desc="val rooms", unit="room", disable=not sys.stderr.isatty()) as bar:
-        paths = build_split(data, "val", rooms, seed, DataSpec(rooms_version=rooms_version), bar.update,
-                            workers, threads)
+        spec = DataSpec(rooms_version=rooms_version or DataSpec.rooms_version)
+        paths = build_split(data, "val", rooms, seed, spec, bar.update, workers, threads)
     val = load_split(paths)
     preds = np.stack([net.predict(im) for im in val["rgb"]])
     glass = val["depth_nearest"] < val["depth"] - 1e-3
@@ -121,7 +121,9 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--workers", type=int, default=1, help="processes rendering missing rooms")
     ap.add_argument("--out", default="results/eval_depthnet.json")
-    ap.add_argument("--rooms-version", type=int, default=2, choices=(1, 2),
+    from mmfusion.vision.procedural import ROOMS_VERSION, ROOMS_VERSIONS
+
+    ap.add_argument("--rooms-version", type=int, default=ROOMS_VERSION, choices=ROOMS_VERSIONS,
                     help="procedural generator version of the validation rooms")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)

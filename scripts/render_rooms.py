@@ -23,6 +23,7 @@ def main(argv=None) -> int:
     from tqdm import tqdm
 
     from mmfusion.vision.depth_data import MAX_SEED, ROOMS_PER_SEED, DataSpec, build_split
+    from mmfusion.vision.procedural import ROOMS_VERSION, ROOMS_VERSIONS
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", required=True, help="folder for the shards")
@@ -30,12 +31,14 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--split", choices=("train", "val"), default="train")
     p.add_argument("--workers", type=int, default=1, help="render processes")
-    p.add_argument("--rooms-version", type=int, default=2, help="procedural generator version (1 or 2)")
+    p.add_argument("--rooms-version", type=int, default=ROOMS_VERSION,
+                   help=f"procedural generator version (one of {ROOMS_VERSIONS})")
     args = p.parse_args(argv)
     for name, ok, rule in (("--images", 1 <= args.images < ROOMS_PER_SEED, f"in [1, {ROOMS_PER_SEED})"),
                            ("--seed", 0 <= args.seed <= MAX_SEED, f"in [0, {MAX_SEED}]"),
                            ("--workers", args.workers >= 1, ">= 1"),
-                           ("--rooms-version", args.rooms_version in (1, 2), "1 or 2")):
+                           ("--rooms-version", args.rooms_version in ROOMS_VERSIONS,
+                            f"one of {ROOMS_VERSIONS}")):
         if not ok:
             print(f"{name}: must be {rule}", file=sys.stderr)
             return 2

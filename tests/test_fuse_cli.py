@@ -107,6 +107,13 @@ def _bad_ranges(folder, tmp_path, **change):
     return p
 
 
+BAD_CAMERAS = {  # cameras.txt lines for the image of the exported run (96x54)
+    "distorted_colmap": "1 OPENCV 96 54 40 40 48 27 -0.2 0.03 0 0\n",  # with --export colmap
+    "zero_focal": "1 PINHOLE 96 54 0 0 48 27\n",
+    "camera_size": "1 PINHOLE 640 360 300 300 320 180\n",
+}
+
+
 @pytest.mark.parametrize("case,field", [
     ("nan_dirs", "ranges.directions"), ("short_ranges", "ranges.range_m"),
     ("camera_size", "--camera"), ("unreadable_image", "--rgb"), ("unknown_fuser", "fuser"),
@@ -118,7 +125,10 @@ def test_bad_inputs(exported, tmp_path, capsys, case, field):
     result, folder = exported
     rgb, ranges, camera = folder / "rgb.png", folder / "ranges.npz", folder / "cameras.txt"
     extra = []
-    if case == "nan_dirs":
+    if case in BAD_CAMERAS:
+        camera = tmp_path / "cameras.txt"
+        camera.write_text(BAD_CAMERAS[case])
+    elif case == "nan_dirs":
         d = result.beams.directions.copy()
         d[3] = np.nan
         ranges = _bad_ranges(folder, tmp_path, directions=d)
@@ -126,12 +136,6 @@ def test_bad_inputs(exported, tmp_path, capsys, case, field):
         ranges = _bad_ranges(folder, tmp_path, range_m=result.ranges.range_m[:-1])
     elif case == "zero_up":
         ranges = _bad_ranges(folder, tmp_path, up=np.zeros(3))
-    elif case == "distorted_colmap":
-        camera = tmp_path / "cameras.txt"
-        camera.write_text("1 OPENCV 96 54 40 40 48 27 -0.2 0.03 0 0\n")
-    elif case == "zero_focal":
-        camera = tmp_path / "cameras.txt"
-        camera.write_text("1 PINHOLE 96 54 0 0 48 27\n")
     elif case == "text_directions":
         ranges = _bad_ranges(folder, tmp_path, directions=np.full((result.beams.m, 3), "x"))
     elif case == "threshold_shape":
@@ -142,9 +146,6 @@ def test_bad_inputs(exported, tmp_path, capsys, case, field):
         net = tmp_path / "net.npz"
         np.savez(net, depth=np.ones((54, 96)))
         extra = ["--net-depth", str(net)]
-    elif case == "camera_size":
-        camera = tmp_path / "cameras.txt"
-        camera.write_text("1 PINHOLE 640 360 300 300 320 180\n")
     elif case == "unreadable_image":
         rgb = tmp_path / "broken.png"
         rgb.write_text("not an image")

@@ -19,6 +19,8 @@ HELP = "render procedural rooms and train the built-in roomdepth net (resumable)
 
 
 def add_arguments(p) -> None:
+    from mmfusion.vision.procedural import ROOMS_VERSION
+
     p.add_argument("--out", required=True, help="working folder (data shards, checkpoint, weights)")
     p.add_argument("--images", type=int, default=2400, help="training rooms (default 2400)")
     p.add_argument("--val-images", type=int, default=200, help="held-out validation rooms (default 200)")
@@ -27,7 +29,7 @@ def add_arguments(p) -> None:
     p.add_argument("--batch", type=int, default=8, help="batch size (default 8)")
     p.add_argument("--lr", type=float, default=2e-3, help="peak learning rate (default 2e-3)")
     p.add_argument("--spp", type=int, default=8, help="render samples per pixel (default 8)")
-    p.add_argument("--rooms-version", type=int, default=2, metavar="V",
+    p.add_argument("--rooms-version", type=int, default=ROOMS_VERSION, metavar="V",
                    help="procedural generator version (default 2; 1 = the shipped weights' rooms)")
     p.add_argument("--threads", type=int, default=1, help="torch and Dr.Jit CPU threads (default 1)")
     p.add_argument("--workers", type=int, default=1,
@@ -85,6 +87,7 @@ def main(args) -> int:
     from tqdm import tqdm
 
     from mmfusion.vision.depth_data import DataSpec, build_split, load_split
+    from mmfusion.vision.procedural import ROOMS_VERSION
     from mmfusion.vision.roomdepth import NET_HEIGHT, NET_WIDTH
     from mmfusion.vision.training import SILOG_LAMBDA, TrainSpec, evaluate, save_weights, train, weights_meta
 
@@ -140,7 +143,8 @@ def main(args) -> int:
                     + (f" --silog-lambda {lam}" if args.silog_lambda is not None else "")
                     + (f" --width-mult {args.width_mult:g}" if args.width_mult != 1.0 else "")
                     + (f" --init {args.init}" if args.init else "")
-                    + (f" --rooms-version {args.rooms_version}" if args.rooms_version != 2 else "")),
+                    + (f" --rooms-version {args.rooms_version}"
+                       if args.rooms_version != ROOMS_VERSION else "")),
         "rooms_version": args.rooms_version,
         "silog_lambda": lam,
         "images": args.images, "epochs": args.epochs, "seed": args.seed,

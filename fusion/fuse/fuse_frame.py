@@ -34,7 +34,7 @@ def fuse_frame(rgb_path: Path, ranges_path: Path, camera_path: Path | None, out:
     from mmfusion.config import resolve
     from mmfusion.fuse.export import check_colmap_camera, write_colmap_workspace, write_ply
     from mmfusion.fuse.scale_fit import check_kind
-    from mmfusion.fuse.user_io import load_camera, load_ranges, load_rgb, samples_from_file
+    from mmfusion.fuse.user_io import is_real_array, load_camera, load_ranges, load_rgb, samples_from_file
     from mmfusion.fusion_types import FusionInputs
     from mmfusion.io.atomic import write_json, write_npy, write_png16_mm, write_png_rgb8
     from mmfusion.io.output_dir import atomic_output_dir, check_output_dir
@@ -58,8 +58,7 @@ def fuse_frame(rgb_path: Path, ranges_path: Path, camera_path: Path | None, out:
             net = np.load(net_depth, allow_pickle=False)
         except (OSError, ValueError) as exc:
             raise InputError("--net-depth", f"cannot read {net_depth} ({exc})") from None
-        if not isinstance(net, np.ndarray) or not (np.issubdtype(net.dtype, np.integer)
-                                                   or np.issubdtype(net.dtype, np.floating)):
+        if not is_real_array(net):
             raise InputError("--net-depth", f"{net_depth} must hold one .npy array of real numbers")
         if net.shape != (h, w):
             raise InputError("--net-depth", f"must be [H={h}, W={w}] like the image, got {net.shape}")

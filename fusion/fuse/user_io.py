@@ -59,6 +59,12 @@ def load_rgb(path: Path) -> np.ndarray:
     return np.ascontiguousarray(img[..., 2::-1])  # BGR(A) -> RGB
 
 
+def is_real_array(a) -> bool:
+    """Whether ``a`` is a numpy array of real numbers (integer or floating dtype)."""
+    return isinstance(a, np.ndarray) and (np.issubdtype(a.dtype, np.integer)
+                                          or np.issubdtype(a.dtype, np.floating))
+
+
 def load_ranges(path: Path) -> dict:
     """The arrays of a ranges ``.npz``, checked (field names ``ranges.<key>``)."""
     p = Path(path)
@@ -73,7 +79,7 @@ def load_ranges(path: Path) -> dict:
     if unknown:
         raise InputError(f"ranges.{sorted(unknown)[0]}", f"unknown array (known: {', '.join(RANGES_KEYS)})")
     for key, a in data.items():
-        if not (np.issubdtype(a.dtype, np.integer) or np.issubdtype(a.dtype, np.floating)) or a.size == 0:
+        if not is_real_array(a) or a.size == 0:
             raise InputError(f"ranges.{key}", f"must be a non-empty array of real numbers, got dtype "
                                               f"{a.dtype} and shape {a.shape}")
     for key in ("directions", "range_m"):

@@ -330,6 +330,8 @@ ROOMS_VERSION = 2
 75 % of the candidate poses, as the comment in :func:`_device` says. 1 (the data of the
 shipped ``roomdepth`` weights) had a sign error there and turned those poses *away* from
 the centre, toward the nearest wall behind the device; every other draw is the same."""
+ROOMS_VERSIONS = (1, 2)
+"""The generator versions :func:`room_doc` can build."""
 
 
 def _device(room: _Room, version: int = ROOMS_VERSION) -> dict:
@@ -410,9 +412,10 @@ def room_scene(seed: int, version: int = ROOMS_VERSION) -> Scene:
 
 
 def check_version(version, field: str = "--rooms-version") -> None:
-    """Refuse a generator version other than 1 or 2 (:data:`ROOMS_VERSION`)."""
-    if version not in (1, 2) or isinstance(version, bool):
-        raise InputError(field, f"must be 1 or 2 (the procedural generator's version), got {version!r}")
+    """Refuse a generator version not in :data:`ROOMS_VERSIONS`."""
+    if version not in ROOMS_VERSIONS or isinstance(version, bool):
+        raise InputError(field, f"must be one of {ROOMS_VERSIONS} (the procedural generator's version), "
+                                f"got {version!r}")
 
 
 def opaque_scene(scene: Scene) -> Scene:
