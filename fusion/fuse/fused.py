@@ -35,6 +35,15 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
    lie on no one plane, as an opaque wall's would, and the net only vetoes where its
    aligned depth is clearly nearer than the plane.
 
+   Where two panes claim a pixel, the nearer plane is what its ray meets first.
+5b. Panes seen edge-on (:mod:`mmfusion.fuse.edge_on`, when up is known): a glass wall
+   along the line of sight returns no beam specularly, but its bottom and top edges
+   (dihedral corners with the floor and ceiling) do; the upright plane through two such
+   lines of returns, with nothing on it between them and mmWave seeing through it
+   there, is a pane over the rectangle its edges bound, kept where both sensors see
+   beyond it (the net only vetoing in the dark, as above). Its normal snaps to a head-on
+   pane's (or its perpendicular) within a few degrees.
+
 6. The floor (:mod:`mmfusion.fuse.floor`, when up is known): the net's lowest horizontal
    surface where the image is lit, at the height an upper quantile of mmWave's returns
    there gives (returns that read too near lie above the floor), kept where mmWave sees
@@ -56,9 +65,11 @@ import numpy as np
 
 from mmfusion.errors import InputError
 from mmfusion.fuse.align import DepthSamples, footprints_px, sample_image
+from mmfusion.fuse.edge_on import edge_on_panes, pane_rectangle
 from mmfusion.fuse.floor import floor_plane
 from mmfusion.fuse.masks import ramp, rgb_lit
 from mmfusion.fuse.planes import (
+    behind_plane,
     grow_pane,
     image_edges,
     is_head_on,
@@ -89,13 +100,14 @@ FUSED_DEFAULTS: dict = {
     "planes": True,
     "cross_check": True,
     "dark_panes": True,
-    "dark_veto_rel": 0.3,
+    "dark_veto_rel": 0.5,
     "depth_guide": True,
     "depth_sigma_log": 0.1,
     "pane_holes": True,
     "floor_plane": True,
     "floor_grow": True,
     "dark_coplanar": True,
+    "edge_on_panes": True,
 }
 """Options of the ``fused`` fuser (see the module docstring; docs/fusion.md)."""
 
@@ -310,6 +322,7 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
         veto = aligned / np.float32(1.0 - o["dark_veto_rel"])
         net_far_ref = np.where(lit < 0.5, veto, net_far_ref).astype(np.float32)
     edges = _edges(gray, lit, (h, w))
+    axes: list[np.ndarray] = []  # normals of the panes found head-on
     if o["planes"] and inputs.camera is not None and np.any(pane_seed):
         rays = _pixel_rays(inputs.camera)
         strong = pane_seed & (conf >= o["pane_confidence"])
@@ -321,10 +334,16 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
                                  o["pane_holes"], beam_r, lit)
             if np.mean(dark_seed[pane.seeds]) > 0.5 and not _dark_pane(pane, mask, dp, mm, smp, o):
                 continue
-            mask &= ~plane
-            plane |= mask
-            plane_depth[mask] = dp[mask]
-            plane_conf[mask] = pane.confidence
+            _claim(plane, plane_depth, plane_conf, mask, dp, pane.confidence)
+            if mask.any():
+                axes.append(pane.normal)
+
+    # 5b. panes seen edge-on, found by their bottom and top edges
+    if o["edge_on_panes"] and inputs.camera is not None and inputs.up is not None:
+        for pane in edge_on_panes(smp, inputs.up, axes):
+            dp = pane_rectangle(pane, _pixel_rays(inputs.camera), inputs.up)
+            mask = behind_plane(dp, net_far_ref, mm, o["plane_rel_tol"], beam_r, lit)
+            _claim(plane, plane_depth, plane_conf, mask, dp, pane.confidence)
 
     # 6. the floor: a horizontal plane at the height mmWave's floor returns give
     if o["floor_plane"] and inputs.camera is not None:
@@ -349,6 +368,18 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     source = np.where(np.isfinite(depth), source, SOURCE["none"]).astype(np.uint8)
     return FusedDetail(FusedDepth(depth, confidence, source), aligned, rgb_depth, mm, w_rgb,
                        lit, transparent, consistent.astype(np.float32), plane, (s, t))
+
+
+def _claim(plane: np.ndarray, plane_depth: np.ndarray, plane_conf: np.ndarray, mask: np.ndarray,
+           dp: np.ndarray, confidence: float) -> None:
+    """Add a pane's ``mask`` (its plane depth ``dp`` [m]) to the panes found so far, in
+    place (all ``[H, W]``): where two panes claim a pixel the nearer one is what its ray
+    meets first."""
+    with np.errstate(invalid="ignore"):
+        take = mask & (~plane | (dp < plane_depth))
+    plane |= take
+    plane_depth[take] = dp[take]
+    plane_conf[take] = confidence
 
 
 def _edges(gray: np.ndarray | None, lit: np.ndarray, shape: tuple[int, int]):

@@ -216,6 +216,27 @@ def returns_coplanar(pane: Pane, samples: DepthSamples, mask: np.ndarray) -> boo
     return bool(sv[-1] / np.sqrt(pts.shape[0]) <= pane.rho_tol_m)
 
 
+def behind_plane(dp: np.ndarray, net_depth: np.ndarray, mm_depth: np.ndarray, rel_tol: float,
+                 mm_spread_px: float = 0.0, lit: np.ndarray | None = None,
+                 mm_sees: np.ndarray | None = None) -> np.ndarray:
+    """``[H, W] bool``: where both sensors see farther than a plane of depth ``dp``
+    ``[H, W]`` [m] (NaN off it), the candidate pixels of :func:`grow_pane` (its
+    docstring says how each sensor is asked; ``mm_sees`` ``[H, W] bool`` adds pixels
+    where mmWave is taken to see the plane itself)."""
+    with np.errstate(invalid="ignore"):
+        net_far = np.isfinite(net_depth) & (net_depth > dp * (1.0 + rel_tol))
+        mm_far = ~np.isfinite(mm_depth) | (mm_depth > dp * (1.0 - rel_tol))
+    if mm_spread_px >= 1:
+        r = int(round(mm_spread_px))
+        disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+        mm_far = cv2.dilate(mm_far.astype(np.uint8), disk) > 0
+    if mm_sees is not None:
+        mm_far |= mm_sees
+    if lit is not None:
+        mm_far |= lit >= 0.5
+    return np.isfinite(dp) & net_far & mm_far
+
+
 def grow_pane(pane: Pane, samples: DepthSamples, rays: np.ndarray, net_depth: np.ndarray,
               mm_depth: np.ndarray, edges: np.ndarray, rel_tol: float, fill_holes: bool = False,
               mm_spread_px: float = 0.0, lit: np.ndarray | None = None
@@ -240,18 +261,8 @@ def grow_pane(pane: Pane, samples: DepthSamples, rays: np.ndarray, net_depth: np
     ``rel_tol``: a reflection in the glass, the pane's frame) join.
     """
     dp = pane.depth_along(rays)
-    far = dp * (1.0 + rel_tol)
-    with np.errstate(invalid="ignore"):
-        net_far = np.isfinite(net_depth) & (net_depth > far)
-        mm_far = ~np.isfinite(mm_depth) | (mm_depth > dp * (1.0 - rel_tol))
-    if mm_spread_px >= 1:
-        r = int(round(mm_spread_px))
-        disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
-        mm_far = cv2.dilate(mm_far.astype(np.uint8), disk) > 0
-    mm_far |= _sidelobe_footprints(pane, samples, mm_depth.shape)
-    if lit is not None:
-        mm_far |= lit >= 0.5
-    behind = np.isfinite(dp) & net_far & mm_far
+    behind = behind_plane(dp, net_depth, mm_depth, rel_tol, mm_spread_px, lit,
+                          _sidelobe_footprints(pane, samples, mm_depth.shape))
     cand = behind & ~edges
     n_lab, lab = cv2.connectedComponents(cand.astype(np.uint8), connectivity=4)
     seeds = sample_image(lab, samples.uv[pane.seeds])
