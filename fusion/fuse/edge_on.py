@@ -16,7 +16,8 @@ seen at the same angle returns from its whole face, at every height.
    (:data:`SLAB_M`), a Hough transform of the returns' horizontal positions, over the
    normals that no beam meets head-on (none within
    :data:`~mmfusion.fuse.planes.CONE_DEG`: such a pane is found by its specular point
-   instead), gives that slab's strongest lines (:data:`HOUGH_STEP_DEG`,
+   instead, and the codebook's rows meet the floor and the ceiling along lines across
+   the view that would pass for its edges), gives that slab's strongest lines (:data:`HOUGH_STEP_DEG`,
    :data:`HOUGH_BIN_M`, :data:`PEAKS_PER_SLAB`);
 2. two lines of one plane at least :data:`MIN_HEIGHT_M` apart are a candidate; its
    line is refined to where the two slabs' returns are densest (:func:`_refine`) and

@@ -41,8 +41,10 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
    (dihedral corners with the floor and ceiling) do; the upright plane through two such
    lines of returns, with nothing on it between them and mmWave seeing through it
    there, is a pane over the rectangle its edges bound, kept where both sensors see
-   beyond it (the net only vetoing in the dark, as above). Its normal snaps to a head-on
-   pane's (or its perpendicular) within a few degrees.
+   beyond it (the net only vetoing in the dark, as above; mmWave anywhere within
+   ``leak_beams`` footprints, since a chair's return leaks that far through the
+   beams' skirts, and the rectangle already bounds the pane). Its normal snaps to a
+   head-on pane's (or its perpendicular) within a few degrees.
 
 6. The floor (:mod:`mmfusion.fuse.floor`, when up is known): the net's lowest horizontal
    surface where the image is lit, at the height an upper quantile of mmWave's returns
@@ -342,7 +344,7 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     if o["edge_on_panes"] and inputs.camera is not None and inputs.up is not None:
         for pane in edge_on_panes(smp, inputs.up, axes):
             dp = pane_rectangle(pane, _pixel_rays(inputs.camera), inputs.up)
-            mask = behind_plane(dp, net_far_ref, mm, o["plane_rel_tol"], beam_r, lit)
+            mask = behind_plane(dp, net_far_ref, mm, o["plane_rel_tol"], o["leak_beams"] * beam_r, lit)
             _claim(plane, plane_depth, plane_conf, mask, dp, pane.confidence)
 
     # 6. the floor: a horizontal plane at the height mmWave's floor returns give
