@@ -99,13 +99,16 @@ def test_fixture_gives_the_sionna_range_map(fixture_runs):
 
 
 def test_fixture_paths_are_the_sionna_rays(fixture_runs):
-    """Same rays: delays to float32 rounding (Sionna's own tau is float32: equal), and the
+    """Same rays: delays to a few float32 roundings (Sionna's own tau is float32; its
+    last bits follow the CPU that Dr.Jit's LLVM backend compiles for, so a fresh trace on
+    another machine differs from the stored fixture by up to ~4 ulp: rtol 1e-6, i.e.
+    0.02 ps or 7 um of path at 23 ns), and the
     channel at 9 frequencies across +-1 GHz (an order-free sum over the paths) to 1e-5
     relative: DeepMIMO's float32 power (1e-5 dB) and phase (1e-5 deg) leave ~1e-6."""
     ref = load_paths(fixture_runs["npz"])
     got = load_deepmimo_paths(FULL, None, carrier_hz=ref.carrier_hz)
     assert len(got) == len(ref) == 4982
-    np.testing.assert_allclose(np.sort(got.delay_s), np.sort(ref.delay_s), rtol=0, atol=3e-15)
+    np.testing.assert_allclose(np.sort(got.delay_s), np.sort(ref.delay_s), rtol=1e-6, atol=0)
     df = np.linspace(-1e9, 1e9, 9)[:, None]
 
     def h(p: Paths) -> np.ndarray:
