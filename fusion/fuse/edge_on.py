@@ -19,7 +19,8 @@ seen at the same angle returns from its whole face, at every height.
    instead, and the codebook's rows meet the floor and the ceiling along lines across
    the view that would pass for its edges), gives that slab's strongest lines (:data:`HOUGH_STEP_DEG`,
    :data:`HOUGH_BIN_M`, :data:`PEAKS_PER_SLAB`);
-2. two lines of one plane at least :data:`MIN_HEIGHT_M` apart are a candidate; its
+2. two lines of one plane at least :data:`MIN_HEIGHT_M` apart are a candidate (each
+   line with its strongest such partner only: lines are taken strongest first); its
    line is refined to where the two slabs' returns are densest (:func:`_refine`) and
    snapped to the normal of a wall known precisely (a pane found head-on, ``axes``)
    within :data:`SNAP_DEG`;
