@@ -102,9 +102,12 @@ def test_fixture_paths_are_the_sionna_rays(fixture_runs):
     """Same rays: delays to a few float32 roundings (Sionna's own tau is float32; its
     last bits follow the CPU that Dr.Jit's LLVM backend compiles for, so a fresh trace on
     another machine differs from the stored fixture by up to ~4 ulp: rtol 1e-6, i.e.
-    0.02 ps or 7 um of path at 23 ns), and the
-    channel at 9 frequencies across +-1 GHz (an order-free sum over the paths) to 1e-5
-    relative: DeepMIMO's float32 power (1e-5 dB) and phase (1e-5 deg) leave ~1e-6."""
+    0.02 ps or 7 um of path at 23 ns), and the channel at 9 frequencies across +-1 GHz
+    (an order-free sum over the paths) to 2e-5 of the sum of the paths' magnitudes: each
+    path carries DeepMIMO's float32 power (1e-5 dB) and phase (1e-5 deg) and the fresh
+    trace's last bits, ~1e-5 of its own gain, and the 4982 paths cancel to about 1 % of
+    their summed magnitude, so the error is bounded by the magnitudes, not by the sum
+    (measured on a CPU other than the fixture's: 8e-6 of it)."""
     ref = load_paths(fixture_runs["npz"])
     got = load_deepmimo_paths(FULL, None, carrier_hz=ref.carrier_hz)
     assert len(got) == len(ref) == 4982
@@ -114,7 +117,7 @@ def test_fixture_paths_are_the_sionna_rays(fixture_runs):
     def h(p: Paths) -> np.ndarray:
         return np.sum(p.gain[None, :] * np.exp(-2j * np.pi * df * p.delay_s[None, :]), axis=1)
 
-    np.testing.assert_allclose(h(got), h(ref), rtol=1e-5)
+    np.testing.assert_allclose(h(got), h(ref), rtol=0, atol=2e-5 * np.sum(np.abs(ref.gain)))
 
 
 def test_phase_convention_matters(fixture_runs):
