@@ -1,11 +1,13 @@
 """Benchmark: the ``fused`` and ``global-ls`` fusers per 640x360 frame, excluding the net.
 
 Inputs are made once from a real pipeline run of ``conference-room`` at 640x360 (the
-mmWave depth samples of its 64 x 64 beams, the camera), with a synthetic image (object
+mmWave depth samples of its 64 x 64 beams, the camera, the device's up, so that the
+floor plane and the edge-on panes run as in the bench), with a synthetic image (object
 colours plus noise) and a synthetic net depth (ground truth with a wrong scale, shift and
 a smooth drift) of the same size, so that the figure does not depend on a depth net. Only
 ``fuser.fuse`` is timed (sample alignment and the net are not), ``--repeat`` times after
-one warm-up; the median is printed with the ratio to the 100 ms target (below 1 meets it)
+one warm-up, for ``global-ls``, ``fused`` and ``fused`` without its edge-on panes (their
+cost, in the same run); the median is printed with the ratio to the 100 ms target (below 1 meets it)
 and the machine's load average (the CPUs are shared: read the figure with it).
 
 Run: ``OMP_NUM_THREADS=1 python benchmarks/bench_fuser.py [--repeat N] [--threads T]``.
@@ -45,14 +47,15 @@ def main() -> None:
     rgb = np.clip(255 * (0.3 + 0.5 * (r.gt.object_id[..., None] % 7) / 7
                          + rng.normal(0, 0.02, (h, w, 3))), 0, 255).astype(np.uint8)
     inputs = FusionInputs(r.depth_px, np.isfinite(r.depth_px).astype(np.float32), rgb, net,
-                          "metric", smp, r.setup.camera)
+                          "metric", smp, r.setup.camera, up=r.scene.device.up_camera)
     reg = Registry()
     import os
 
     print(f"frame {w}x{h}, {smp.k} mmWave samples, torch threads {args.threads}, "
           f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
-    for name in ("global-ls", "fused"):
-        fuser = reg.create("fuser", name, {})
+    for label, name, opts in (("global-ls", "global-ls", {}), ("fused", "fused", {}),
+                              ("fused, no edge-on panes", "fused", {"edge_on_panes": False})):
+        fuser = reg.create("fuser", name, opts)
         fuser.fuse(inputs)  # warm-up
         times = []
         for _ in range(args.repeat):
@@ -60,7 +63,7 @@ def main() -> None:
             fuser.fuse(inputs)
             times.append(time.perf_counter() - t0)
         med = float(np.median(times))
-        print(f"{name:10s} median {1e3 * med:7.1f} ms  (min {1e3 * min(times):.1f} ms)  "
+        print(f"{label:24s} median {1e3 * med:7.1f} ms  (min {1e3 * min(times):.1f} ms)  "
               f"ratio to {1e3 * TARGET_S:.0f} ms target: {med / TARGET_S:.2f}")
 
 

@@ -160,7 +160,7 @@ def test_pane_normal_snaps_to_a_known_wall_within_the_snap_angle():
     smp = _samples("glass")
     for deg, snapped in ((4.0, True), (12.0, False)):
         axis = _rot_y(deg) @ np.array([0.0, 0.0, 1.0])
-        p = edge_on_panes(smp, UP, [axis])[0]
+        p = edge_on_panes(smp, UP, [(axis, 100.0)])[0]
         perp = _rot_y(deg) @ np.array([1.0, 0.0, 0.0])
         if snapped:
             assert abs(abs(float(p.normal @ perp)) - 1.0) < 1e-9

@@ -22,8 +22,8 @@ seen at the same angle returns from its whole face, at every height.
 2. two lines of one plane at least :data:`MIN_HEIGHT_M` apart are a candidate (each
    line with its strongest such partner only: lines are taken strongest first); its
    line is refined to where the two slabs' returns are densest (:func:`_refine`) and
-   snapped to the normal of a wall known precisely (a pane found head-on, ``axes``)
-   within :data:`SNAP_DEG`;
+   snapped to the normal of a plane known precisely (a pane found head-on, ``known``,
+   whose own returns take no part) within :data:`SNAP_DEG`;
 3. it is a pane when the returns on it (within
    :data:`~mmfusion.fuse.planes.SUPPORT_TOL`) form a bottom and a top band (within
    :data:`BAND_M` of their 5th and 95th percentiles) with at most
@@ -85,6 +85,9 @@ SNAP_DEG = 6.0
 to it."""
 REFINE_DEG = 3.0
 """Half-range of the normals searched when a plane is refined [deg]."""
+REFINE_REACH_M = 1.0
+"""Returns farther than this from a line [m] are left out of its refinement (turned by
+:data:`REFINE_DEG`, a line moves 0.5 m at 10 m along it)."""
 MIN_CONTRAST = 1.5
 """Least contrast of each edge (:func:`_contrast`): a line drawn across the floor at
 random holds the floor's own returns and no more."""
@@ -156,11 +159,15 @@ def _hough_peaks(proj: np.ndarray, min_votes: int) -> list[tuple[int, float, int
     n_ang = proj.shape[1]
     lo = float(np.floor(proj.min() / HOUGH_BIN_M)) * HOUGH_BIN_M
     nb = int(np.ceil((proj.max() - lo) / HOUGH_BIN_M)) + 1
-    b = np.clip(((proj - lo) / HOUGH_BIN_M).astype(np.int64), 0, nb - 1)
-    flat = (np.arange(n_ang)[None, :] * nb + b).ravel()
-    acc = np.bincount(flat, minlength=n_ang * nb).reshape(n_ang, nb)
+    b = ((proj - lo) * (1.0 / HOUGH_BIN_M)).astype(np.int64)
+    np.clip(b, 0, nb - 1, out=b)
+    b += np.arange(n_ang)[None, :] * nb
+    acc = np.bincount(b.ravel(), minlength=n_ang * nb).reshape(n_ang, nb)
     # votes within one bin either side: a line's returns straddle bin boundaries
-    acc = acc + np.pad(acc[:, 1:], ((0, 0), (0, 1))) + np.pad(acc[:, :-1], ((0, 0), (1, 0)))
+    acc3 = acc.copy()
+    acc3[:, 1:] += acc[:, :-1]
+    acc3[:, :-1] += acc[:, 1:]
+    acc = acc3
     da = int(np.ceil(SAME_PLANE[0] / HOUGH_STEP_DEG))
     dj = int(np.ceil(SAME_PLANE[1] / HOUGH_BIN_M))
     out = []
@@ -180,22 +187,26 @@ def _edge_lines(proj: np.ndarray, height: np.ndarray) -> list[tuple[int, float, 
     lines = []
     if height.size == 0:
         return lines
-    for h0 in np.arange(height.min(), height.max(), SLAB_M / 2):
-        m = (height >= h0) & (height < h0 + SLAB_M)
-        if m.sum() >= MIN_EDGE_RETURNS:
-            h_slab = float(np.median(height[m]))
-            lines += [(a, c, h_slab, v) for a, c, v in _hough_peaks(proj[m], MIN_EDGE_RETURNS)]
+    order = np.argsort(height, kind="stable")
+    hs, ps = height[order], proj[order]  # a slab is a contiguous run
+    for h0 in np.arange(hs[0], hs[-1], SLAB_M / 2):
+        i0, i1 = np.searchsorted(hs, [h0, h0 + SLAB_M])
+        if i1 - i0 >= MIN_EDGE_RETURNS:
+            h_slab = float(np.median(hs[i0:i1]))
+            lines += [(a, c, h_slab, v) for a, c, v in _hough_peaks(ps[i0:i1], MIN_EDGE_RETURNS)]
     return lines
 
 
-def edge_on_panes(samples: DepthSamples, up, axes=()) -> list[EdgeOnPane]:
+def edge_on_panes(samples: DepthSamples, up, known=()) -> list[EdgeOnPane]:
     """The edge-on panes among the returns (module docstring); empty without ``up``.
 
-    ``axes``: normals ``[3]`` (camera frame) of walls known precisely, such as the panes
-    seen head-on (their normal is a beam's direction). Rooms are mostly rectangular, so
-    a pane's normal within :data:`SNAP_DEG` of one of them or of its horizontal
-    perpendicular is taken to be that one (the edges' returns are too few and spread to
-    give the angle that well)."""
+    ``known``: planes (unit normal ``[3]``, offset [m], camera frame, n . X = c) already
+    found precisely, such as the panes seen head-on (their normal is a beam's
+    direction). The returns on them (within
+    :data:`~mmfusion.fuse.planes.SUPPORT_TOL`) are theirs and are not taken for the
+    edges of another pane; and since rooms are mostly rectangular, a pane's normal within
+    :data:`SNAP_DEG` of a known plane's or of its horizontal perpendicular is taken to be
+    that one (the edges' returns are too few and spread to give the angle that well)."""
     if up is None or samples.k < 2 * MIN_EDGE_RETURNS:
         return []
     u = _unit(up)
@@ -212,17 +223,24 @@ def edge_on_panes(samples: DepthSamples, up, axes=()) -> list[EdgeOnPane]:
         return []
     lines = sorted(_edge_lines(q[ok] @ n2.T, height[ok]), key=lambda x: -x[3])
     axes2 = []
-    for a in axes:
-        h2 = basis @ np.asarray(a, dtype=np.float64)
+    free = ok.copy()
+    for normal, offset in known:
+        h2 = basis @ np.asarray(normal, dtype=np.float64)
         if np.linalg.norm(h2) > 0.5:
             axes2.append(h2 / np.linalg.norm(h2))
-    free = ok.copy()
+        free &= ~(np.abs(samples.points_m @ np.asarray(normal, dtype=np.float64) - offset) <= tol)
     panes: list[EdgeOnPane] = []
     tried: list[tuple[np.ndarray, float]] = []
+    la = np.array([x[0] for x in lines])
+    lc = np.array([x[1] for x in lines])
+    lh = np.array([x[2] for x in lines])
     for i, (a1, c1, h1, _) in enumerate(lines):
-        for a2, c2, h2, _ in lines[i + 1:]:
-            if (len(panes) >= MAX_PANES or abs(a1 - a2) > 4 or abs(c1 - c2) > 4 * HOUGH_BIN_M
-                    or abs(h1 - h2) < MIN_HEIGHT_M or _seen(tried, n2[a1], c1)):
+        partner = ((np.abs(la - a1) <= 4) & (np.abs(lc - c1) <= 4 * HOUGH_BIN_M)
+                   & (np.abs(lh - h1) >= MIN_HEIGHT_M))
+        partner[:i + 1] = False
+        for j in np.flatnonzero(partner):
+            h2 = lh[j]
+            if len(panes) >= MAX_PANES or _seen(tried, n2[a1], c1):
                 continue
             tried.append((n2[a1], c1))
             edges = free & (np.abs(q @ n2[a1] - c1) <= tol) & (
@@ -244,15 +262,26 @@ def edge_on_panes(samples: DepthSamples, up, axes=()) -> list[EdgeOnPane]:
     return panes
 
 
-def _shift(r: np.ndarray, c: float) -> float:
-    """The offset c moved twice by the median of the residuals ``r - c`` within
-    :data:`~mmfusion.fuse.planes.SUPPORT_TOL` (its fixed part) of it."""
+def _shift(r: np.ndarray, c) -> np.ndarray:
+    """The offsets c (one per column of ``r`` ``[n, A]``, or a scalar for ``r`` ``[n]``)
+    moved twice by the median of the residuals ``r - c`` within
+    :data:`~mmfusion.fuse.planes.SUPPORT_TOL` (its fixed part) of them (toward the
+    densest returns)."""
+    r2 = r.reshape(r.shape[0], -1)
+    c = np.broadcast_to(np.asarray(c, dtype=np.float64), (r2.shape[1],)).copy()
     for _ in range(2):
-        near = np.abs(r - c) <= SUPPORT_TOL[0]
-        if not near.any():
+        d = r2 - c[None, :]
+        near = np.abs(d) <= SUPPORT_TOL[0]
+        has = near.any(axis=0)
+        if not has.any():
             break
-        c += float(np.median(r[near] - c))
-    return c
+        k = near.sum(axis=0)
+        srt = np.sort(np.where(near, d, np.inf), axis=0)  # the near residuals first
+        cols = np.arange(srt.shape[1])
+        lo, hi = np.maximum(k - 1, 0) // 2, k // 2
+        med = 0.5 * (srt[lo, cols] + srt[np.minimum(hi, srt.shape[0] - 1), cols])
+        c[has] += med[has]
+    return c if r.ndim == 2 else float(c[0])
 
 
 def _snap(n: np.ndarray, axes: list[np.ndarray]) -> np.ndarray | None:
@@ -271,21 +300,21 @@ def _refine(q: np.ndarray, band: np.ndarray, n: np.ndarray, c: float) -> tuple[n
     normals within :data:`REFINE_DEG` of n (steps of a quarter degree) the offset is
     shifted twice by the median residual of the returns within
     :data:`~mmfusion.fuse.planes.SUPPORT_TOL` (its fixed part) of the line, and the line
-    holding the most of them wins. The returns near an edge include the floor's or the
-    ceiling's own, denser on the near side of a pane (the glass weakens what lies
-    beyond), so a least-squares line through all of them would lean toward the device."""
-    win = SUPPORT_TOL[0]
-    qb = q[band]
-    best = (-1, 0.0, n, c)
+    holding the most of them wins (the least turned one of a tie). The returns near an
+    edge include the floor's or the ceiling's own, denser on the near side of a pane (the
+    glass weakens what lies beyond), so a least-squares line through all of them would
+    lean toward the device."""
+    d = np.deg2rad(np.arange(-REFINE_DEG, REFINE_DEG + 1e-9, 0.25))
     base = np.arctan2(n[1], n[0])
-    for d in np.deg2rad(np.arange(-REFINE_DEG, REFINE_DEG + 1e-9, 0.25)):
-        m = np.array([np.cos(base + d), np.sin(base + d)])
-        r = qb @ m
-        cm = _shift(r, c)
-        count = int(np.sum(np.abs(r - cm) <= win))
-        if count > best[0] or (count == best[0] and abs(d) < abs(best[1])):
-            best = (count, d, m, cm)
-    return best[2], best[3]
+    m = np.stack([np.cos(base + d), np.sin(base + d)])  # [2, A]
+    qb = q[band]
+    qb = qb[np.abs(qb @ n - c) <= REFINE_REACH_M]  # the rest lies off every turned line
+    r = qb @ m  # [n, A]
+    cm = _shift(r, c)
+    count = np.sum(np.abs(r - cm[None, :]) <= SUPPORT_TOL[0], axis=0)
+    best = np.flatnonzero(count == count.max())
+    k = int(best[np.argmin(np.abs(d[best]))])
+    return m[:, k], float(cm[k])
 
 
 def _contrast(r: np.ndarray, tol: np.ndarray) -> float:
@@ -380,9 +409,9 @@ def pane_rectangle(pane: EdgeOnPane, rays: np.ndarray, up) -> np.ndarray:
     u = _unit(up)
     dp = plane_depth(rays, pane.normal, pane.offset_m)
     with np.errstate(invalid="ignore"):
-        pts = (dp / rays[..., 2])[..., None] * rays
-    along = pts @ pane.along_dir.astype(np.float32)
-    h = pts @ u.astype(np.float32)
+        t = dp / rays[..., 2]  # distance along the ray to the plane
+        along = t * (rays @ pane.along_dir.astype(np.float32))
+        h = t * (rays @ u.astype(np.float32))
     lo, hi = pane.along_m
     # toward the device the pane goes on: its edges are lost there only because the
     # beams meet the floor and ceiling near the device too steeply to reach them

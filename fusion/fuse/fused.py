@@ -324,7 +324,7 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
         veto = aligned / np.float32(1.0 - o["dark_veto_rel"])
         net_far_ref = np.where(lit < 0.5, veto, net_far_ref).astype(np.float32)
     edges = _edges(gray, lit, (h, w))
-    axes: list[np.ndarray] = []  # normals of the panes found head-on
+    known: list[tuple[np.ndarray, float]] = []  # the planes of the panes found head-on
     if o["planes"] and inputs.camera is not None and np.any(pane_seed):
         rays = _pixel_rays(inputs.camera)
         strong = pane_seed & (conf >= o["pane_confidence"])
@@ -338,11 +338,11 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
                 continue
             _claim(plane, plane_depth, plane_conf, mask, dp, pane.confidence)
             if mask.any():
-                axes.append(pane.normal)
+                known.append((pane.normal, pane.offset_m))
 
     # 5b. panes seen edge-on, found by their bottom and top edges
     if o["edge_on_panes"] and inputs.camera is not None and inputs.up is not None:
-        for pane in edge_on_panes(smp, inputs.up, axes):
+        for pane in edge_on_panes(smp, inputs.up, known):
             dp = pane_rectangle(pane, _pixel_rays(inputs.camera), inputs.up)
             mask = behind_plane(dp, net_far_ref, mm, o["plane_rel_tol"], o["leak_beams"] * beam_r, lit)
             _claim(plane, plane_depth, plane_conf, mask, dp, pane.confidence)

@@ -226,10 +226,9 @@ def behind_plane(dp: np.ndarray, net_depth: np.ndarray, mm_depth: np.ndarray, re
     with np.errstate(invalid="ignore"):
         net_far = np.isfinite(net_depth) & (net_depth > dp * (1.0 + rel_tol))
         mm_far = ~np.isfinite(mm_depth) | (mm_depth > dp * (1.0 - rel_tol))
-    if mm_spread_px >= 1:
-        r = int(round(mm_spread_px))
-        disk = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
-        mm_far = cv2.dilate(mm_far.astype(np.uint8), disk) > 0
+    if mm_spread_px >= 1:  # dilated by a disk: within the radius of a far pixel
+        near = (~mm_far).astype(np.uint8)
+        mm_far = cv2.distanceTransform(near, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) <= round(mm_spread_px)
     if mm_sees is not None:
         mm_far |= mm_sees
     if lit is not None:
