@@ -150,6 +150,20 @@ def _fit_line(q: np.ndarray) -> tuple[np.ndarray, float]:
     return n, float(n @ mean)
 
 
+def _head_on(dirs2: np.ndarray, n2: np.ndarray) -> np.ndarray:
+    """``[A] bool``: which horizontal unit normals ``n2 [A, 2]`` some beam points within
+    :data:`~mmfusion.fuse.planes.CONE_DEG` of, from the beams' horizontal components
+    ``dirs2 [K, 2]`` (|d . n| = |d_h . n| for a horizontal n). The beams are first
+    reduced to the longest horizontal component per :data:`HOUGH_STEP_DEG` of azimuth."""
+    mag = np.linalg.norm(dirs2, axis=1)
+    az = np.floor(np.degrees(np.arctan2(dirs2[:, 1], dirs2[:, 0])) / HOUGH_STEP_DEG).astype(np.int64)
+    order = np.lexsort((-mag, az))
+    first = np.ones(order.size, bool)
+    first[1:] = az[order][1:] != az[order][:-1]
+    rep = dirs2[order[first]]  # one beam per azimuth bin, the most horizontal
+    return np.max(np.abs(rep @ n2.T), axis=0) >= np.cos(np.deg2rad(CONE_DEG))
+
+
 def _hough_peaks(proj: np.ndarray, min_votes: int) -> list[tuple[int, float, int]]:
     """The strongest lines (angle index, offset [m], votes: points within 1.5 bins of
     the line) through 2-D points, given
@@ -192,7 +206,7 @@ def _edge_lines(proj: np.ndarray, height: np.ndarray) -> list[tuple[int, float, 
     for h0 in np.arange(hs[0], hs[-1], SLAB_M / 2):
         i0, i1 = np.searchsorted(hs, [h0, h0 + SLAB_M])
         if i1 - i0 >= MIN_EDGE_RETURNS:
-            h_slab = float(np.median(hs[i0:i1]))
+            h_slab = float(0.5 * (hs[(i0 + i1 - 1) // 2] + hs[(i0 + i1) // 2]))  # sorted: the median
             lines += [(a, c, h_slab, v) for a, c, v in _hough_peaks(ps[i0:i1], MIN_EDGE_RETURNS)]
     return lines
 
@@ -217,8 +231,7 @@ def edge_on_panes(samples: DepthSamples, up, known=()) -> list[EdgeOnPane]:
     tol = np.maximum(SUPPORT_TOL[0], SUPPORT_TOL[1] * samples.depth_m)
     ang = np.deg2rad(np.arange(0.0, 180.0, HOUGH_STEP_DEG))
     n2 = np.stack([np.cos(ang), np.sin(ang)], axis=1)
-    head_on = np.max(np.abs(samples.directions @ (n2 @ basis).T), axis=0) >= np.cos(np.deg2rad(CONE_DEG))
-    n2 = n2[~head_on]
+    n2 = n2[~_head_on(samples.directions @ basis.T, n2)]
     if n2.shape[0] == 0 or ok.sum() < 2 * MIN_EDGE_RETURNS:
         return []
     lines = sorted(_edge_lines(q[ok] @ n2.T, height[ok]), key=lambda x: -x[3])

@@ -344,7 +344,12 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     if o["edge_on_panes"] and inputs.camera is not None and inputs.up is not None:
         for pane in edge_on_panes(smp, inputs.up, known):
             dp = pane_rectangle(pane, _pixel_rays(inputs.camera), inputs.up)
-            mask = behind_plane(dp, net_far_ref, mm, o["plane_rel_tol"], o["leak_beams"] * beam_r, lit)
+            box = _box(np.isfinite(dp), int(np.ceil(o["leak_beams"] * beam_r)))
+            if box is None:
+                continue
+            mask = np.zeros((h, w), dtype=bool)
+            mask[box] = behind_plane(dp[box], net_far_ref[box], mm[box], o["plane_rel_tol"],
+                                     o["leak_beams"] * beam_r, lit[box])
             _claim(plane, plane_depth, plane_conf, mask, dp, pane.confidence)
 
     # 6. the floor: a horizontal plane at the height mmWave's floor returns give
@@ -382,6 +387,17 @@ def _claim(plane: np.ndarray, plane_depth: np.ndarray, plane_conf: np.ndarray, m
     plane |= take
     plane_depth[take] = dp[take]
     plane_conf[take] = confidence
+
+
+def _box(mask: np.ndarray, margin: int) -> tuple[slice, slice] | None:
+    """The bounding box of ``mask`` ``[H, W]`` grown by ``margin`` px (clipped), as
+    slices; None when the mask is empty."""
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if rows.size == 0:
+        return None
+    h, w = mask.shape
+    return (slice(max(0, rows[0] - margin), min(h, rows[-1] + margin + 1)),
+            slice(max(0, cols[0] - margin), min(w, cols[-1] + margin + 1)))
 
 
 def _edges(gray: np.ndarray | None, lit: np.ndarray, shape: tuple[int, int]):
