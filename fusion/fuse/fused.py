@@ -44,7 +44,8 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
    beyond it (the net only vetoing in the dark, as above; mmWave anywhere within
    ``leak_beams`` footprints, since a chair's return leaks that far through the
    beams' skirts, and the rectangle already bounds the pane). Its normal snaps to a
-   head-on pane's (or its perpendicular) within a few degrees.
+   head-on pane's (or its perpendicular) within a few degrees, and the returns on the
+   head-on panes' planes take no part in the search.
 
 6. The floor (:mod:`mmfusion.fuse.floor`, when up is known): the net's lowest horizontal
    surface where the image is lit, at the height an upper quantile of mmWave's returns
