@@ -81,8 +81,8 @@ MAX_MIDDLE_SHARE = 0.35
 """Largest share of the plane's returns between its edge bands (an opaque wall's face
 returns at every height)."""
 SNAP_DEG = 6.0
-"""A pane's normal this close to a known wall's or its perpendicular [deg] is snapped
-to it."""
+"""A pane's normal this close to a known plane's or its horizontal perpendicular [deg]
+is snapped to it."""
 REFINE_DEG = 3.0
 """Half-range of the normals searched when a plane is refined [deg]."""
 REFINE_REACH_M = 1.0
@@ -114,7 +114,8 @@ class EdgeOnPane:
     ``offset_m`` c > 0 [m]) bounded by its bottom and top edge: heights above the camera
     ``bottom_m`` < ``top_m`` [m] and ``along_m`` = (lo, hi), the extent along the plane
     [m] (coordinate along the horizontal unit vector ``along_dir`` in the plane; the
-    array's own is ``origin_along_m``); ``seeds`` the samples of its two edges,
+    array's own is ``origin_along_m``); ``seeds`` the samples on its plane (its edges'
+    returns, mostly),
     ``beyond`` those of the beams that see through it, ``confidence`` in [0, 1]."""
 
     normal: np.ndarray
