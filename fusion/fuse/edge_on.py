@@ -54,7 +54,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mmfusion.fuse.align import DepthSamples
-from mmfusion.fuse.planes import CONE_DEG, SUPPORT_TOL
+from mmfusion.fuse.planes import CONE_DEG, SUPPORT_TOL, plane_depth
 
 HOUGH_STEP_DEG = 0.5
 """Angle step of the Hough transform over the planes' normals [deg]."""
@@ -115,8 +115,8 @@ class EdgeOnPane:
     ``bottom_m`` < ``top_m`` [m] and ``along_m`` = (lo, hi), the extent along the plane
     [m] (coordinate along the horizontal unit vector ``along_dir`` in the plane; the
     array's own is ``origin_along_m``); ``seeds`` the samples on its plane (its edges'
-    returns, mostly),
-    ``beyond`` those of the beams that see through it, ``confidence`` in [0, 1]."""
+    returns, mostly); ``confidence`` in [0, 1], the share of the beams crossing it
+    between its edges that see beyond it."""
 
     normal: np.ndarray
     offset_m: float
@@ -126,7 +126,6 @@ class EdgeOnPane:
     along_dir: np.ndarray
     origin_along_m: float
     seeds: np.ndarray
-    beyond: np.ndarray
     confidence: float
 
 
@@ -249,30 +248,30 @@ def edge_on_panes(samples: DepthSamples, up, known=()) -> list[EdgeOnPane]:
     lc = np.array([x[1] for x in lines])
     lh = np.array([x[2] for x in lines])
     for i, (a1, c1, h1, _) in enumerate(lines):
+        if len(panes) >= MAX_PANES:
+            break
         partner = ((np.abs(la - a1) <= 4) & (np.abs(lc - c1) <= 4 * HOUGH_BIN_M)
                    & (np.abs(lh - h1) >= MIN_HEIGHT_M))
         partner[:i + 1] = False
-        for j in np.flatnonzero(partner):
-            h2 = lh[j]
-            if len(panes) >= MAX_PANES or _seen(tried, n2[a1], c1):
-                continue
-            tried.append((n2[a1], c1))
-            edges = free & (np.abs(q @ n2[a1] - c1) <= tol) & (
-                (np.abs(height - h1) <= SLAB_M) | (np.abs(height - h2) <= SLAB_M))
-            if edges.sum() < 2 * MIN_EDGE_RETURNS:
-                continue
-            band = free & ((np.abs(height - h1) <= SLAB_M) | (np.abs(height - h2) <= SLAB_M))
-            normal2, c = _refine(q, band, *_fit_line(q[edges]))
-            snapped = _snap(normal2, axes2)
-            if snapped is not None:
-                normal2, c = snapped, _shift(q[band] @ snapped, float(np.sign(snapped @ normal2)) * c)
-            if any(np.median(np.abs(q[p.seeds] @ normal2 - c)) < SAME_PLANE[1] for p in panes):
-                continue  # a found pane's edges lie on this line too: the same pane
-            on = free & (np.abs(q @ normal2 - c) <= tol)
-            pane = _test_plane(samples, normal2, c, on, q, height, basis, u, tol)
-            if pane is not None:
-                panes.append(pane)
-                free &= ~on
+        if not partner.any() or _seen(tried, n2[a1], c1):
+            continue
+        tried.append((n2[a1], c1))
+        h2 = lh[np.argmax(partner)]  # the strongest partner (lines are strongest first)
+        band = free & ((np.abs(height - h1) <= SLAB_M) | (np.abs(height - h2) <= SLAB_M))
+        edges = band & (np.abs(q @ n2[a1] - c1) <= tol)
+        if edges.sum() < 2 * MIN_EDGE_RETURNS:
+            continue
+        normal2, c = _refine(q, band, *_fit_line(q[edges]))
+        snapped = _snap(normal2, axes2)
+        if snapped is not None:  # same orientation as normal2, so c keeps its sign
+            normal2, c = snapped, _shift(q[band] @ snapped, c)
+        if any(np.median(np.abs(q[p.seeds] @ normal2 - c)) < SAME_PLANE[1] for p in panes):
+            continue  # a found pane's edges lie on this line too: the same pane
+        on = free & (np.abs(q @ normal2 - c) <= tol)
+        pane = _test_plane(samples, normal2, c, on, q, height, basis, u, tol)
+        if pane is not None:
+            panes.append(pane)
+            free &= ~on
     return panes
 
 
@@ -410,7 +409,7 @@ def _test_plane(samples, normal2, c, on, q, height, basis, u, tol) -> EdgeOnPane
     bottom, top = float(np.percentile(h[low], 2.0)), float(np.percentile(h[high], 98.0))
     return EdgeOnPane(normal, float(c), bottom, top, span, along_dir,
                       float(samples.origin_m @ along_dir), np.flatnonzero(on),
-                      np.flatnonzero(beyond), float(np.mean(beyond[cross])))
+                      float(np.mean(beyond[cross])))
 
 
 def pane_rectangle(pane: EdgeOnPane, rays: np.ndarray, up) -> np.ndarray:
@@ -418,8 +417,6 @@ def pane_rectangle(pane: EdgeOnPane, rays: np.ndarray, up) -> np.ndarray:
     from the camera centre meet the pane inside the rectangle its edges bound (from
     the lowest to the highest edge return; along the plane :data:`BAND_M` past the
     farthest and on to the device's side); NaN elsewhere."""
-    from mmfusion.fuse.planes import plane_depth
-
     u = _unit(up)
     dp = plane_depth(rays, pane.normal, pane.offset_m)
     with np.errstate(invalid="ignore"):
