@@ -74,3 +74,28 @@ def test_extreme_guide_values_cost_no_levels_and_change_nothing_near_the_samples
     out, _ = guided_blur_by_depth((H, W), uv, vals, wts, 8.0, guide, 0.1)
     np.testing.assert_allclose(out[1:], ref[1:], rtol=1e-5)
     np.testing.assert_allclose(out[0, :3], plain[0, :3], rtol=1e-5)
+
+
+def test_blur_read_at_points_is_the_full_map_read_there():
+    """normalized_blur_at gives what the full map of normalized_blur holds at the pixels
+    of the query points (within 5 um on depths of 2-5 m: the full map is float32, 1e-6
+    relative), for every
+    coarsening factor (sigma 1.5, 5, 9, 30 px: f = 1, 2, 4, 4), for queries anywhere in
+    the image (border pixels included), and NaN exactly where the map is NaN (samples
+    only in the left half, so the far right has no weight)."""
+    from mmfusion.fuse.align import sample_image
+    from mmfusion.fuse.spread import normalized_blur_at
+
+    rng = np.random.default_rng(3)
+    uv = rng.uniform([0, 0], [W / 2, H], (300, 2))
+    vals = rng.uniform(2.0, 5.0, 300)
+    wts = rng.uniform(0.1, 1.0, 300)
+    q = np.concatenate([rng.uniform([0, 0], [W, H], (2000, 2)),
+                        [[0.0, 0.0], [W - 0.01, H - 0.01], [0.0, H - 0.01], [W - 0.01, 0.0]]])
+    for sigma in (1.5, 5.0, 9.0, 30.0):
+        full, _ = normalized_blur((H, W), uv, vals, wts, sigma)
+        ref = sample_image(full, q)
+        got = normalized_blur_at((H, W), uv, vals, wts, sigma, q)
+        assert np.array_equal(np.isnan(ref), np.isnan(got)), sigma
+        assert np.isnan(ref).any() or sigma > 5.0  # the empty right half shows for small sigma
+        assert np.nanmax(np.abs(got - ref)) < 5e-6, sigma

@@ -173,9 +173,9 @@ def _hough_peaks(proj: np.ndarray, min_votes: int) -> list[tuple[int, float, int
     n_ang = proj.shape[1]
     lo = float(np.floor(proj.min() / HOUGH_BIN_M)) * HOUGH_BIN_M
     nb = int(np.ceil((proj.max() - lo) / HOUGH_BIN_M)) + 1
-    b = ((proj - lo) * (1.0 / HOUGH_BIN_M)).astype(np.int64)
+    b = ((proj - lo) * (1.0 / HOUGH_BIN_M)).astype(np.int32)
     np.clip(b, 0, nb - 1, out=b)
-    b += np.arange(n_ang)[None, :] * nb
+    b += (np.arange(n_ang, dtype=np.int32) * np.int32(nb))[None, :]
     acc = np.bincount(b.ravel(), minlength=n_ang * nb).reshape(n_ang, nb)
     # votes within one bin either side: a line's returns straddle bin boundaries
     acc3 = acc.copy()
@@ -185,24 +185,29 @@ def _hough_peaks(proj: np.ndarray, min_votes: int) -> list[tuple[int, float, int
     da = int(np.ceil(SAME_PLANE[0] / HOUGH_STEP_DEG))
     dj = int(np.ceil(SAME_PLANE[1] / HOUGH_BIN_M))
     out = []
+    row_max = acc.max(axis=1)  # kept up to date: only the suppressed rows change
     for _ in range(PEAKS_PER_SLAB):
-        a, j = np.unravel_index(int(np.argmax(acc)), acc.shape)
+        a = int(np.argmax(row_max))  # the first of the largest: np.argmax(acc)'s order
+        j = int(np.argmax(acc[a]))
         if acc[a, j] < min_votes:
             break
-        out.append((int(a), lo + (j + 0.5) * HOUGH_BIN_M, int(acc[a, j])))
-        acc[max(0, a - da):a + da + 1, max(0, j - dj):j + dj + 1] = 0
+        out.append((a, lo + (j + 0.5) * HOUGH_BIN_M, int(acc[a, j])))
+        rows = slice(max(0, a - da), a + da + 1)
+        acc[rows, max(0, j - dj):j + dj + 1] = 0
+        row_max[rows] = acc[rows].max(axis=1)
     return out
 
 
-def _edge_lines(proj: np.ndarray, height: np.ndarray) -> list[tuple[int, float, float, int]]:
+def _edge_lines(q: np.ndarray, n2: np.ndarray, height: np.ndarray) -> list[tuple[int, float, float, int]]:
     """Horizontal lines of returns: (angle index, offset [m], height [m], votes) of the
     Hough peaks of each height slab :data:`SLAB_M` thick (slabs overlap by half), from
-    the returns' projections ``proj [n, A]`` on the line normals and heights ``[n]``."""
+    the returns' horizontal positions ``q [n, 2]`` [m], the line normals ``n2 [A, 2]``
+    and the heights ``[n]`` [m]."""
     lines = []
     if height.size == 0:
         return lines
     order = np.argsort(height, kind="stable")
-    hs, ps = height[order], proj[order]  # a slab is a contiguous run
+    hs, ps = height[order], q[order] @ n2.T  # sorted by height: a slab is a contiguous run
     for h0 in np.arange(hs[0], hs[-1], SLAB_M / 2):
         i0, i1 = np.searchsorted(hs, [h0, h0 + SLAB_M])
         if i1 - i0 >= MIN_EDGE_RETURNS:
@@ -234,7 +239,7 @@ def edge_on_panes(samples: DepthSamples, up, known=()) -> list[EdgeOnPane]:
     n2 = n2[~_head_on(samples.directions @ basis.T, n2)]
     if n2.shape[0] == 0 or ok.sum() < 2 * MIN_EDGE_RETURNS:
         return []
-    lines = sorted(_edge_lines(q[ok] @ n2.T, height[ok]), key=lambda x: -x[3])
+    lines = sorted(_edge_lines(q[ok], n2, height[ok]), key=lambda x: -x[3])
     axes2 = []
     free = ok.copy()
     for normal, offset in known:

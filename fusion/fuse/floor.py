@@ -39,7 +39,7 @@ import cv2
 import numpy as np
 
 from mmfusion.fuse.align import DepthSamples, sample_image
-from mmfusion.fuse.planes import plane_depth
+from mmfusion.fuse.planes import plane_depth, within_px
 from mmfusion.fuse.spread import splat
 
 NORMAL_STEP_PX = 4
@@ -72,13 +72,26 @@ class Floor:
 
 
 def normals(points: np.ndarray, step: int = NORMAL_STEP_PX) -> np.ndarray:
-    """``[H, W, 3]`` unit normals of the surface of ``points`` ``[H, W, 3]`` [m] (box
-    averaged and differenced on a grid ``step`` px apart, nearest back to full size)."""
+    """``[H // step, W // step, 3]`` unit normals of the surface of ``points``
+    ``[H, W, 3]`` [m], one per block of ``step`` x ``step`` px (the points averaged over
+    the block, differenced between blocks)."""
     h, w = points.shape[:2]
-    p = cv2.blur(points.astype(np.float32), (step, step))[step // 2::step, step // 2::step]
+    hb, wb = h // step, w // step  # whole blocks (cv2.INTER_AREA averages each exactly)
+    p = cv2.resize(points[:hb * step, :wb * step].astype(np.float32), (wb, hb),
+                   interpolation=cv2.INTER_AREA)
     n = np.cross(np.gradient(p, axis=1), np.gradient(p, axis=0))
     n /= np.linalg.norm(n, axis=-1, keepdims=True) + 1e-12
-    return cv2.resize(n, (w, h), interpolation=cv2.INTER_NEAREST)
+    return n
+
+
+def _horizontal(points: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """``[H, W] bool``: where the surface of ``points`` ``[H, W, 3]`` (camera frame [m],
+    NaN taken as 0) faces within :data:`HORIZONTAL_DEG` of up or down (unit ``u``),
+    per block of :data:`NORMAL_STEP_PX` px, nearest back to full size."""
+    h, w = points.shape[:2]
+    n = np.nan_to_num(normals(np.nan_to_num(points)))
+    flat = (np.abs(n @ u) > np.cos(np.deg2rad(HORIZONTAL_DEG))).astype(np.uint8)
+    return cv2.resize(flat, (w, h), interpolation=cv2.INTER_NEAREST) > 0
 
 
 def grow_floor(seed: np.ndarray, plane_z: np.ndarray, aligned: np.ndarray, lit: np.ndarray,
@@ -91,8 +104,10 @@ def grow_floor(seed: np.ndarray, plane_z: np.ndarray, aligned: np.ndarray, lit: 
         cand = (lit >= 0.5) & ~edges & np.isfinite(plane_z) & (aligned >= (1.0 - rel_tol) * plane_z)
     cand |= seed
     _, lab = cv2.connectedComponents(cand.astype(np.uint8), connectivity=4)
-    keep = np.unique(lab[seed])
-    return np.isin(lab, keep[keep > 0])
+    keep = np.zeros(int(lab.max()) + 1, dtype=bool)
+    keep[lab[seed]] = True
+    keep[0] = False
+    return keep[lab]
 
 
 def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
@@ -110,7 +125,7 @@ def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
     with np.errstate(invalid="ignore", divide="ignore"):
         pts = (aligned / rays[..., 2])[..., None] * rays
     y = -(pts @ u)
-    horizontal = np.abs(np.nan_to_num(normals(np.nan_to_num(pts))) @ u) > np.cos(np.deg2rad(HORIZONTAL_DEG))
+    horizontal = _horizontal(pts, u)
     lit_px = lit >= 0.5
     with np.errstate(invalid="ignore"):
         cand = horizontal & lit_px & (y > MIN_DROP_M)
@@ -129,11 +144,10 @@ def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
         return None
     sees = np.abs(y_k - h) < max(0.03, 0.02 * h)
     ones = np.ones(int(sees.sum()))
-    support = (splat(region.shape, samples.uv[sees], ones, ones)[1] > 0).astype(np.uint8)
-    r = max(1, int(round(SUPPORT_BEAMS * beam_r)))
-    support = cv2.dilate(support, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+    support = within_px(splat(region.shape, samples.uv[sees], ones, ones)[1] > 0,
+                        max(1, round(SUPPORT_BEAMS * beam_r)))
     depth = plane_depth(rays, -u, h, min_cos=1e-3)  # the plane (-up) . X = h
-    mask = region & (support > 0) & np.isfinite(depth)
+    mask = region & support & np.isfinite(depth)
     _, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=4)
     big = stats[:, cv2.CC_STAT_AREA] >= MIN_PIECE * mask.size
     big[0] = False

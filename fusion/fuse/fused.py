@@ -82,7 +82,7 @@ from mmfusion.fuse.planes import (
     returns_coplanar,
 )
 from mmfusion.fuse.scale_fit import check_kind, fit_ls, fit_robust, target, to_depth
-from mmfusion.fuse.spread import gray01, guided, guided_blur_by_depth, normalized_blur
+from mmfusion.fuse.spread import gray01, guided, guided_blur_by_depth, normalized_blur, normalized_blur_at
 from mmfusion.fusion_types import SOURCE_NAMES, FusedDepth
 
 SOURCE = {name: code for code, name in enumerate(SOURCE_NAMES)}
@@ -273,8 +273,7 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     # first against the global alignment (a pane must not pull the local scale), with the
     # larger tolerance; then against the local scale of the other samples
     transp_k = seen_through(a_min_k, 1.5 * o["transparent_rel"])
-    l0, _ = normalized_blur((h, w), smp.uv, lk, wk * ~transp_k, sig_sc)
-    l0_k = np.nan_to_num(sample_image(l0, smp.uv))
+    l0_k = np.nan_to_num(normalized_blur_at((h, w), smp.uv, lk, wk * ~transp_k, sig_sc, smp.uv))
     transp_k |= seen_through(a_min_k * np.exp(l0_k), o["transparent_rel"])
     r0 = lk - l0_k
     w2 = wk / (1.0 + (r0 / 0.1) ** 2) * ~transp_k
@@ -447,12 +446,12 @@ def _held_out_weight(smp, shape, lk, wk, aligned, mm_w, sig_sc, sig_mm, spacing)
     a_k = sample_image(aligned, smp.uv)
     for fit in (half, ~half):
         test = ~fit
-        lf, _ = normalized_blur(shape, smp.uv, lk, wk * fit, sig_sc)
-        mf, _ = normalized_blur(shape, smp.uv, smp.depth_m, mm_w * fit, sig_mm * 1.5)
+        lf = normalized_blur_at(shape, smp.uv, lk, wk * fit, sig_sc, smp.uv)
+        mf = normalized_blur_at(shape, smp.uv, smp.depth_m, mm_w * fit, sig_mm * 1.5, smp.uv)
         with np.errstate(divide="ignore", invalid="ignore"):
-            pr = a_k * np.exp(np.nan_to_num(sample_image(lf, smp.uv)))
+            pr = a_k * np.exp(np.nan_to_num(lf))
             err_rgb[test] = np.log(pr / smp.depth_m)[test] ** 2
-            err_mm[test] = np.log(sample_image(mf, smp.uv) / smp.depth_m)[test] ** 2
+            err_mm[test] = np.log(mf / smp.depth_m)[test] ** 2
     ok = np.isfinite(err_rgb) & np.isfinite(err_mm)
     e_rgb, _ = normalized_blur(shape, smp.uv, np.where(ok, err_rgb, 0.0), wk * ok, sig_sc)
     e_mm, _ = normalized_blur(shape, smp.uv, np.where(ok, err_mm, 0.0), wk * ok, sig_sc)

@@ -216,6 +216,14 @@ def returns_coplanar(pane: Pane, samples: DepthSamples, mask: np.ndarray) -> boo
     return bool(sv[-1] / np.sqrt(pts.shape[0]) <= pane.rho_tol_m)
 
 
+def within_px(mask: np.ndarray, radius_px: float) -> np.ndarray:
+    """``[H, W] bool``: the pixels within ``radius_px`` (rounded) of a pixel of ``mask``
+    ``[H, W] bool`` (its dilation by a disk; exact Euclidean distances, OpenCV's
+    ``distanceTransform``, cheaper than ``dilate`` with a disk of more than a few px)."""
+    return cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2,
+                                 cv2.DIST_MASK_PRECISE) <= round(radius_px)
+
+
 def behind_plane(dp: np.ndarray, net_depth: np.ndarray, mm_depth: np.ndarray, rel_tol: float,
                  mm_spread_px: float = 0.0, lit: np.ndarray | None = None,
                  mm_sees: np.ndarray | None = None) -> np.ndarray:
@@ -226,9 +234,8 @@ def behind_plane(dp: np.ndarray, net_depth: np.ndarray, mm_depth: np.ndarray, re
     with np.errstate(invalid="ignore"):
         net_far = np.isfinite(net_depth) & (net_depth > dp * (1.0 + rel_tol))
         mm_far = ~np.isfinite(mm_depth) | (mm_depth > dp * (1.0 - rel_tol))
-    if mm_spread_px >= 1:  # dilated by a disk: within the radius of a far pixel
-        near = (~mm_far).astype(np.uint8)
-        mm_far = cv2.distanceTransform(near, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) <= round(mm_spread_px)
+    if mm_spread_px >= 1:  # within the radius of a far pixel
+        mm_far = within_px(mm_far, mm_spread_px)
     if mm_sees is not None:
         mm_far |= mm_sees
     if lit is not None:

@@ -78,6 +78,36 @@ def normalized_blur(shape, uv, values, weights, sigma_px: float
     return out.astype(np.float32), (den / peak).astype(np.float32)
 
 
+def normalized_blur_at(shape, uv, values, weights, sigma_px: float, at_uv: np.ndarray
+                       ) -> np.ndarray:
+    """``[Q]``: the map of :func:`normalized_blur` read at the pixels holding ``at_uv``
+    ``[Q, 2]`` [px] (as :func:`~mmfusion.fuse.align.sample_image` reads it), without
+    making the full-size map: the coarse sums are read bilinearly at those pixels'
+    centres, as the resize to full size would. NaN where no weight reaches."""
+    h, w = shape
+    f, (hc, wc), sc = _coarse_grid(shape, sigma_px)
+    ok = np.isfinite(values) & np.isfinite(weights) & (weights > 0)
+    num, den = _coarse_sums((hc, wc), f, sc, uv[ok], values[ok], weights[ok])
+    j = np.clip(np.floor(at_uv[:, 0]), 0, w - 1)
+    i = np.clip(np.floor(at_uv[:, 1]), 0, h - 1)
+    # pixel centre on the coarse grid (cell centres at (k + 1/2) f), clamped at the border
+    x = np.clip((j + 0.5) / f - 0.5, 0, wc - 1)
+    y = np.clip((i + 0.5) / f - 0.5, 0, hc - 1)
+    x0 = np.minimum(np.floor(x).astype(np.int64), wc - 1)
+    y0 = np.minimum(np.floor(y).astype(np.int64), hc - 1)
+    x1, y1 = np.minimum(x0 + 1, wc - 1), np.minimum(y0 + 1, hc - 1)
+    fx, fy = x - x0, y - y0
+
+    def read(a):
+        return ((1 - fy) * ((1 - fx) * a[y0, x0] + fx * a[y0, x1])
+                + fy * ((1 - fx) * a[y1, x0] + fx * a[y1, x1]))
+
+    nk, dk = read(num), read(den)
+    peak = 1.0 / (2.0 * np.pi * sc**2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(dk > 1e-4 * peak, nk / dk, np.nan)
+
+
 def guided(guide: np.ndarray, src: np.ndarray, radius_px: float, eps: float,
            subsample: int = 4) -> np.ndarray:
     """``src`` ``[H, W]`` filtered by the guided filter with ``guide`` ``[H, W]`` (kornia
@@ -86,7 +116,7 @@ def guided(guide: np.ndarray, src: np.ndarray, radius_px: float, eps: float,
     box filters). NaN in
     ``src`` is left NaN."""
     bad = ~np.isfinite(src)
-    fill = float(np.nanmedian(src)) if not np.all(bad) else 0.0
+    fill = 0.0 if np.all(bad) else float(np.median(src[~bad])) if bad.any() else 0.0
     s = torch.from_numpy(np.where(bad, fill, src).astype(np.float32))[None, None]
     g = torch.from_numpy(np.ascontiguousarray(guide, dtype=np.float32))[None, None]
     k = 2 * max(1, int(round(radius_px))) + 1
