@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from mmfusion.fuse.align import align_ranges
-from mmfusion.fuse.edge_on import edge_on_panes, pane_rectangle
+from mmfusion.fuse.edge_on import edge_on_panes, may_occlude, pane_rectangle
 from mmfusion.fuse.fused import SOURCE, fuse_depth
 from mmfusion.fusion_types import FusionInputs
 from mmfusion.metrics import abs_rel
@@ -182,3 +182,37 @@ def test_nearer_pane_wins_a_pixel_two_panes_claim():
             _claim(plane, depth, conf, mask, np.full((2, 2), d, np.float32), d / 10)
         assert depth[0, 0] == depth[0, 1] == 2.0 and conf[0, 0] == np.float32(0.2)
         assert depth[1, 0] == 4.0 and depth[1, 1] == 2.0
+
+
+def test_only_returns_between_the_camera_and_the_pane_may_occlude_it():
+    """Points on the segments from the camera to points of the pane's rectangle (more
+    than 6 cm inside its edges) may stand in front of it (every one is flagged); the
+    floor and the ceiling of the corridor, and points 10 cm below the bottom edge or
+    above the top edge, are never in front of it (none is flagged)."""
+    from mmfusion.fuse.align import DepthSamples
+
+    p = edge_on_panes(_samples("glass"), UP)[0]
+    rays = CAM.pixel_rays().astype(np.float32)
+    dp = pane_rectangle(p, rays, UP)
+    ok = np.isfinite(dp)
+    on_pane = ((dp[ok] / rays[ok][:, 2])[:, None] * rays[ok])[::7]
+    h = -on_pane[:, 1]  # the edges' own 5 cm are left out by design
+    on_pane = on_pane[(h > p.bottom_m + 0.06) & (h < p.top_m - 0.06)]
+    frac = np.random.default_rng(1).uniform(0.05, 1.0, (on_pane.shape[0], 1))
+    front = on_pane * frac  # between the camera (the origin) and the pane
+    xz = np.random.default_rng(2).uniform([-1.4, 1.0], [1.1, 11.0], (500, 2))
+    floor = np.stack([xz[:, 0], np.full(500, FLOOR_Y), xz[:, 1]], 1)
+    ceiling = np.stack([xz[:, 0], np.full(500, CEIL_Y), xz[:, 1]], 1)
+    below = np.stack([xz[:, 0], np.full(500, -(p.bottom_m - 0.1)), xz[:, 1]], 1)
+    above = np.stack([xz[:, 0], np.full(500, -(p.top_m + 0.1)), xz[:, 1]], 1)
+
+    def flags(pts):
+        k = pts.shape[0]
+        smp = DepthSamples(np.zeros((k, 2)), pts[:, 2], np.linalg.norm(pts, axis=1), pts,
+                           pts / np.linalg.norm(pts, axis=1, keepdims=True), np.ones(k),
+                           np.ones(k), np.arange(k))
+        return may_occlude(smp, p, UP)
+
+    assert np.all(flags(front.astype(np.float64)))
+    for pts in (floor, ceiling, below, above):
+        assert not np.any(flags(pts))

@@ -44,7 +44,8 @@ the plane between its lowest and highest edge return, from :data:`BAND_M` past i
 farthest edge return along the plane to the device's side (the edges are lost near
 the device only because its beams meet floor and ceiling too steeply there). The
 ``fused`` fuser keeps the pixels there where both sensors see beyond the plane
-(:func:`mmfusion.fuse.planes.behind_plane`).
+(:func:`mmfusion.fuse.planes.behind_plane`); in the dark mmWave alone says what stands
+in front of it, from the returns that can (:func:`may_occlude`).
 """
 
 from __future__ import annotations
@@ -436,3 +437,18 @@ def pane_rectangle(pane: EdgeOnPane, rays: np.ndarray, up) -> np.ndarray:
     with np.errstate(invalid="ignore"):
         inside = (h >= pane.bottom_m) & (h <= pane.top_m) & (along >= lo - BAND_M) & (along <= hi + BAND_M)
     return np.where(inside, dp, np.float32(np.nan)).astype(np.float32)
+
+
+def may_occlude(samples: DepthSamples, pane: EdgeOnPane, up) -> np.ndarray:
+    """``[K] bool``: the returns that could stand between the camera and the pane inside
+    its rectangle (:func:`pane_rectangle`). A ray from the camera (height 0) to a point
+    of the pane at height h in [bottom, top] stays between heights 0 and h, so a return
+    lower than min(0, bottom) or higher than max(0, top), by less than the fixed part of
+    :data:`~mmfusion.fuse.planes.SUPPORT_TOL` inward included (the edges' own returns,
+    the floor and the ceiling beside the pane), is never in front of it. In the dark
+    these returns, spread over the image by the beams' width, would otherwise hide the
+    pane's lower and upper parts."""
+    height = samples.points_m @ _unit(up)
+    lo = min(0.0, pane.bottom_m) + SUPPORT_TOL[0]
+    hi = max(0.0, pane.top_m) - SUPPORT_TOL[0]
+    return (height > lo) & (height < hi)

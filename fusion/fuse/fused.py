@@ -68,7 +68,7 @@ import numpy as np
 
 from mmfusion.errors import InputError
 from mmfusion.fuse.align import DepthSamples, footprints_px, sample_image
-from mmfusion.fuse.edge_on import edge_on_panes, pane_rectangle
+from mmfusion.fuse.edge_on import edge_on_panes, may_occlude, pane_rectangle
 from mmfusion.fuse.floor import floor_plane
 from mmfusion.fuse.masks import ramp, rgb_lit
 from mmfusion.fuse.planes import (
@@ -347,8 +347,12 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
             box = _box(np.isfinite(dp), int(np.ceil(o["leak_beams"] * beam_r)))
             if box is None:
                 continue
+            mm_ref = mm
+            if np.any(lit[box] < 0.5):  # the returns beside the rectangle take no part
+                keep = may_occlude(smp, pane, inputs.up)
+                mm_ref, _ = normalized_blur((h, w), smp.uv, smp.depth_m, mm_w * keep, sig_mm)
             mask = np.zeros((h, w), dtype=bool)
-            mask[box] = behind_plane(dp[box], net_far_ref[box], mm[box], o["plane_rel_tol"],
+            mask[box] = behind_plane(dp[box], net_far_ref[box], mm_ref[box], o["plane_rel_tol"],
                                      o["leak_beams"] * beam_r, lit[box])
             _claim(plane, plane_depth, plane_conf, mask, dp, pane.confidence)
 
