@@ -5,14 +5,14 @@ domain: d = s x + t for metric and relative-depth nets, 1/d = s x + t for
 relative-disparity nets (the affine-invariant output of MiDaS / Depth Anything).
 :func:`fit_ls` is the ordinary least-squares fit (the "global alignment" baseline of
 depth-completion papers); :func:`fit_robust` minimises the Huber loss of the relative
-residuals (s x + t - y) / y with scipy's ``least_squares``, so that samples where the
-two sensors see different surfaces (glass, edges) do not pull the fit.
+residuals (s x + t - y) / y with scipy's bounded quasi-Newton ``minimize``, so that
+samples where the two sensors see different surfaces (glass, edges) do not pull the fit.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize import minimize
 
 from mmfusion.errors import InputError
 from mmfusion.fusion_types import NET_KINDS
@@ -79,25 +79,36 @@ def fit_ls(x, y, w=None) -> tuple[float, float]:
 
 def fit_robust(x, y, w=None, huber_rel: float = HUBER_REL, near_weight: float = 1.0,
                disparity: bool = False) -> tuple[float, float]:
-    """(s, t) minimising sum Huber(sqrt(w) b (s x + t - y) / y) (scipy ``least_squares``,
-    ``loss="huber"``, ``f_scale=huber_rel``), started from the least-squares fit.
+    """(s, t) minimising sum Huber(sqrt(w) b (s x + t - y) / y), the Huber loss of scale
+    ``huber_rel`` (quadratic within it, linear beyond), with s >= :data:`MIN_SCALE`,
+    started from the least-squares fit.
 
     b = ``near_weight`` where the sample is nearer than the aligned net (s x + t > y in
     depth) and 1 elsewhere: a net that sees through glass is farther than mmWave there,
     never nearer, so such residuals are the likelier outliers. (In disparity the sign
-    flips; the caller passes y and x in the net's domain and b applies to depth-nearer.)"""
+    flips; the caller passes y and x in the net's domain and b applies to depth-nearer.)
+
+    The loss is convex in (s, t) and has a closed-form gradient, so scipy's bounded
+    quasi-Newton ``minimize(method="L-BFGS-B")`` finds its minimum; it is the one
+    scipy's ``least_squares(loss="huber")`` finds (tests/test_scale_fit.py), in about a
+    third of the time."""
     x, y, w = _usable(x, y, w)
     s0, t0 = fit_ls(x, y, w)
     if x.size < 3 or np.ptp(x) == 0:
         return s0, t0
     sw = np.sqrt(w) / y
     sign = -1.0 if disparity else 1.0
+    d = float(huber_rel)
 
-    def resid(p):
-        r = (p[0] * x + p[1] - y) * sw
-        return np.where(sign * r > 0, near_weight * r, r)
+    def cost_grad(p):
+        e = p[0] * x + p[1] - y
+        c = np.where(sign * e > 0, near_weight, 1.0) * sw  # the residual is c e
+        r = c * e
+        quad = np.abs(r) <= d
+        cost = 0.5 * np.sum(np.where(quad, r * r, 2.0 * d * np.abs(r) - d * d))
+        g = np.where(quad, r, d * np.sign(r)) * c  # d cost / d e
+        return cost, np.array([g @ x, g.sum()])
 
-    s0 = max(s0, MIN_SCALE * 10.0)
-    res = least_squares(resid, x0=[s0, t0], loss="huber", f_scale=huber_rel, method="trf",
-                        x_scale="jac", bounds=([MIN_SCALE, -np.inf], [np.inf, np.inf]))
+    res = minimize(cost_grad, x0=[max(s0, MIN_SCALE * 10.0), t0], jac=True, method="L-BFGS-B",
+                   bounds=[(MIN_SCALE, None), (None, None)], options={"ftol": 1e-12, "gtol": 1e-10})
     return float(res.x[0]), float(res.x[1])
