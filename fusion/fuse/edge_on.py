@@ -217,7 +217,27 @@ def _edge_lines(q: np.ndarray, n2: np.ndarray, height: np.ndarray) -> list[tuple
     return lines
 
 
-def edge_on_panes(samples: DepthSamples, up, known=()) -> list[EdgeOnPane]:
+def edge_lines(samples: DepthSamples, up) -> tuple[np.ndarray, list] | None:
+    """Step 1 of the module docstring: ``(n2, lines)``, the horizontal unit line normals
+    searched ``[A, 2]`` (in :func:`horizontal_basis`) and the slabs' Hough lines
+    (angle index, offset [m], height [m], votes), strongest first; None without ``up``
+    or with too few returns. It needs the returns only, so the ``fused`` fuser runs it
+    beside its other steps."""
+    if up is None or samples.k < 2 * MIN_EDGE_RETURNS:
+        return None
+    u = _unit(up)
+    basis = horizontal_basis(u)
+    ok = np.isfinite(samples.points_m).all(axis=1)
+    ang = np.deg2rad(np.arange(0.0, 180.0, HOUGH_STEP_DEG))
+    n2 = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    n2 = n2[~_head_on(samples.directions @ basis.T, n2)]
+    if n2.shape[0] == 0 or ok.sum() < 2 * MIN_EDGE_RETURNS:
+        return None
+    pts = samples.points_m[ok]
+    return n2, sorted(_edge_lines(pts @ basis.T, n2, pts @ u), key=lambda x: -x[3])
+
+
+def edge_on_panes(samples: DepthSamples, up, known=(), lines=None) -> list[EdgeOnPane]:
     """The edge-on panes among the returns (module docstring); empty without ``up``.
 
     ``known``: planes (unit normal ``[3]``, offset [m], camera frame, n . X = c) already
@@ -226,21 +246,19 @@ def edge_on_panes(samples: DepthSamples, up, known=()) -> list[EdgeOnPane]:
     :data:`~mmfusion.fuse.planes.SUPPORT_TOL`) are theirs and are not taken for the
     edges of another pane; and since rooms are mostly rectangular, a pane's normal within
     :data:`SNAP_DEG` of a known plane's or of its horizontal perpendicular is taken to be
-    that one (the edges' returns are too few and spread to give the angle that well)."""
-    if up is None or samples.k < 2 * MIN_EDGE_RETURNS:
+    that one (the edges' returns are too few and spread to give the angle that well).
+    ``lines``: :func:`edge_lines` of the same samples and up, when already found."""
+    if lines is None:
+        lines = edge_lines(samples, up)
+    if lines is None:
         return []
+    n2, lines = lines
     u = _unit(up)
     basis = horizontal_basis(u)
     ok = np.isfinite(samples.points_m).all(axis=1)
     q = samples.points_m @ basis.T  # [K, 2] horizontal position [m]
     height = samples.points_m @ u  # [K] above the camera [m]
     tol = np.maximum(SUPPORT_TOL[0], SUPPORT_TOL[1] * samples.depth_m)
-    ang = np.deg2rad(np.arange(0.0, 180.0, HOUGH_STEP_DEG))
-    n2 = np.stack([np.cos(ang), np.sin(ang)], axis=1)
-    n2 = n2[~_head_on(samples.directions @ basis.T, n2)]
-    if n2.shape[0] == 0 or ok.sum() < 2 * MIN_EDGE_RETURNS:
-        return []
-    lines = sorted(_edge_lines(q[ok], n2, height[ok]), key=lambda x: -x[3])
     axes2 = []
     free = ok.copy()
     for normal, offset in known:
@@ -295,7 +313,8 @@ def _shift(r: np.ndarray, c) -> np.ndarray:
         if not has.any():
             break
         k = near.sum(axis=0)
-        srt = np.sort(np.where(near, d, np.inf), axis=0)  # the near residuals first
+        rows = near.any(axis=1)  # a row near no column sorts last in every column
+        srt = np.sort(np.where(near[rows], d[rows], np.inf), axis=0)  # the near residuals first
         cols = np.arange(srt.shape[1])
         lo, hi = np.maximum(k - 1, 0) // 2, k // 2
         med = 0.5 * (srt[lo, cols] + srt[np.minimum(hi, srt.shape[0] - 1), cols])

@@ -61,6 +61,8 @@ plane's depth on panes; the source map says which dominated each pixel.
 from __future__ import annotations
 
 import functools
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import cv2
@@ -68,7 +70,7 @@ import numpy as np
 
 from mmfusion.errors import InputError
 from mmfusion.fuse.align import DepthSamples, footprints_px, sample_image
-from mmfusion.fuse.edge_on import edge_on_panes, may_occlude, pane_rectangle
+from mmfusion.fuse.edge_on import edge_lines, edge_on_panes, may_occlude, pane_rectangle
 from mmfusion.fuse.floor import floor_plane
 from mmfusion.fuse.masks import ramp, rgb_lit
 from mmfusion.fuse.planes import (
@@ -213,6 +215,11 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     o = dict(FUSED_DEFAULTS, **(options or {}))
     h, w = check_inputs(inputs)
     smp = samples_or_grid(inputs)
+    edge_on = (o["edge_on_panes"] and inputs.camera is not None and inputs.up is not None
+               and inputs.net_depth is not None)
+    # the edge-on panes' Hough transforms need the returns only: they run on a second
+    # core while the steps below do (numpy, OpenCV and torch release the GIL)
+    lines = _worker().submit(edge_lines, smp, inputs.up) if edge_on else None
     spacing = float(np.median(2.0 * footprints_px(smp.uv))) if smp.k else 8.0
     beam_r = float(np.median(smp.footprint_px)) if smp.k else 4.0
     sig_mm = max(1.0, o["mmwave_sigma_beams"] * spacing)
@@ -248,6 +255,12 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     s, t = fit_robust(x, target(smp.depth_m, kind), wk, o["huber_rel"], o["near_weight"],
                       kind == "relative-disparity")
     aligned = to_depth(net * np.float32(s) + np.float32(t), kind)
+    edges = _edges(gray, lit, (h, w))
+    floor = None
+    if o["floor_plane"] and inputs.camera is not None:  # step 6, on the second core
+        floor = _worker().submit(
+            lambda: floor_plane(aligned, _pixel_rays(inputs.camera), inputs.up, lit, smp, beam_r,
+                                edges() if o["floor_grow"] else None, o["plane_rel_tol"]))
 
     # 2. local scale from the residual log ratios, two passes
     a_k = sample_image(aligned, smp.uv)
@@ -323,7 +336,6 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
         pane_seed = pane_seed | dark_seed
         veto = aligned / np.float32(1.0 - o["dark_veto_rel"])
         net_far_ref = np.where(lit < 0.5, veto, net_far_ref).astype(np.float32)
-    edges = _edges(gray, lit, (h, w))
     known: list[tuple[np.ndarray, float]] = []  # the planes of the panes found head-on
     if o["planes"] and inputs.camera is not None and np.any(pane_seed):
         rays = _pixel_rays(inputs.camera)
@@ -341,8 +353,8 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
                 known.append((pane.normal, pane.offset_m))
 
     # 5b. panes seen edge-on, found by their bottom and top edges
-    if o["edge_on_panes"] and inputs.camera is not None and inputs.up is not None:
-        for pane in edge_on_panes(smp, inputs.up, known):
+    if edge_on:
+        for pane in edge_on_panes(smp, inputs.up, known, lines.result()):
             dp = pane_rectangle(pane, _pixel_rays(inputs.camera), inputs.up)
             box = _box(np.isfinite(dp), int(np.ceil(o["leak_beams"] * beam_r)))
             if box is None:
@@ -357,9 +369,8 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
             _claim(plane, plane_depth, plane_conf, mask, dp, pane.confidence)
 
     # 6. the floor: a horizontal plane at the height mmWave's floor returns give
-    if o["floor_plane"] and inputs.camera is not None:
-        fl = floor_plane(aligned, _pixel_rays(inputs.camera), inputs.up, lit, smp, beam_r,
-                         edges() if o["floor_grow"] else None, o["plane_rel_tol"])
+    if floor is not None:
+        fl = floor.result()
         if fl is not None:
             on = fl.mask & ~plane
             plane |= on
@@ -379,6 +390,12 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     source = np.where(np.isfinite(depth), source, SOURCE["none"]).astype(np.uint8)
     return FusedDetail(FusedDepth(depth, confidence, source), aligned, rgb_depth, mm, w_rgb,
                        lit, transparent, consistent.astype(np.float32), plane, (s, t))
+
+
+@functools.cache
+def _worker() -> ThreadPoolExecutor:
+    """The one background thread of the ``fused`` fuser (made on first use)."""
+    return ThreadPoolExecutor(max_workers=1, thread_name_prefix="mmfusion-fused")
 
 
 def _claim(plane: np.ndarray, plane_depth: np.ndarray, plane_conf: np.ndarray, mask: np.ndarray,
@@ -406,12 +423,18 @@ def _box(mask: np.ndarray, margin: int) -> tuple[slice, slice] | None:
 
 def _edges(gray: np.ndarray | None, lit: np.ndarray, shape: tuple[int, int]):
     """A callable returning the image's edges ``[H, W] bool`` (none without an image),
-    computed on the first call only: the panes and the floor share them, and a frame
-    that needs neither does not pay for them."""
+    computed on the first call only (under a lock: the floor asks from the second
+    core): the panes and the floor share them, and a frame that needs neither does not
+    pay for them."""
+    lock = threading.Lock()
 
     @functools.cache
-    def get() -> np.ndarray:
+    def compute() -> np.ndarray:
         return image_edges(gray, lit) if gray is not None else np.zeros(shape, bool)
+
+    def get() -> np.ndarray:
+        with lock:
+            return compute()
 
     return get
 
