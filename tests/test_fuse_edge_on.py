@@ -216,3 +216,36 @@ def test_only_returns_between_the_camera_and_the_pane_may_occlude_it():
     assert np.all(flags(front.astype(np.float64)))
     for pts in (floor, ceiling, below, above):
         assert not np.any(flags(pts))
+
+
+def _corridor_inputs(lit=True):
+    rays = CAM.pixel_rays()
+    _, t_opaque = _trace(rays, glass=True)
+    rgb = np.full((H, W, 3), 150 if lit else 3, np.uint8)
+    rgb += np.random.default_rng(0).integers(0, 4, rgb.shape, dtype=np.uint8)
+    return FusionInputs(np.full((H, W), np.nan, np.float32), np.zeros((H, W), np.float32), rgb,
+                        (t_opaque * rays[..., 2]).astype(np.float32), "metric", _samples("glass"),
+                        CAM, up=UP)
+
+
+def test_the_second_core_changes_nothing(monkeypatch):
+    """The Hough transforms and the floor run on a background thread: the maps are
+    bit-identical to running them in line."""
+    from concurrent.futures import Future
+
+    import mmfusion.fuse.fused as fused_mod
+
+    class InLine:
+        def submit(self, fn, *args):
+            f = Future()
+            f.set_result(fn(*args))
+            return f
+
+    inp = _corridor_inputs()
+    threaded = fuse_depth(inp).fused
+    monkeypatch.setattr(fused_mod, "_worker", lambda: InLine())
+    inline = fuse_depth(inp).fused
+    for a, b in ((threaded.depth, inline.depth), (threaded.confidence, inline.confidence),
+                 (threaded.source, inline.source)):
+        assert np.array_equal(a, b, equal_nan=True)
+

@@ -61,6 +61,7 @@ plane's depth on panes; the source map says which dominated each pixel.
 from __future__ import annotations
 
 import functools
+import os
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -392,10 +393,17 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
                        lit, transparent, consistent.astype(np.float32), plane, (s, t))
 
 
-@functools.cache
+_WORKERS: dict[int, ThreadPoolExecutor] = {}
+
+
 def _worker() -> ThreadPoolExecutor:
-    """The one background thread of the ``fused`` fuser (made on first use)."""
-    return ThreadPoolExecutor(max_workers=1, thread_name_prefix="mmfusion-fused")
+    """The one background thread of the ``fused`` fuser, made on first use in each
+    process (a forked child does not inherit its parent's running thread)."""
+    pid = os.getpid()
+    if pid not in _WORKERS:
+        _WORKERS.clear()
+        _WORKERS[pid] = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mmfusion-fused")
+    return _WORKERS[pid]
 
 
 def _claim(plane: np.ndarray, plane_depth: np.ndarray, plane_conf: np.ndarray, mask: np.ndarray,
