@@ -110,6 +110,30 @@ def grow_floor(seed: np.ndarray, plane_z: np.ndarray, aligned: np.ndarray, lit: 
     return keep[lab]
 
 
+def sees_level(y_k: np.ndarray, h: float) -> np.ndarray:
+    """``[K] bool``: the returns at heights ``y_k`` [m] within max(3 cm, 2 %) of a
+    horizontal plane's height ``h`` [m] (the returns that see it)."""
+    return np.abs(y_k - h) < max(0.03, 0.02 * h)
+
+
+def level_support(samples: DepthSamples, sees: np.ndarray, shape: tuple[int, int],
+                  beam_r: float) -> np.ndarray:
+    """``[H, W] bool``: the pixels within :data:`SUPPORT_BEAMS` footprint radii
+    (``beam_r`` [px]) of a return of ``sees`` ``[K] bool``: where mmWave sees the plane."""
+    ones = np.ones(int(sees.sum()))
+    return within_px(splat(shape, samples.uv[sees], ones, ones)[1] > 0,
+                     max(1, round(SUPPORT_BEAMS * beam_r)))
+
+
+def big_pieces(mask: np.ndarray) -> np.ndarray:
+    """``[H, W] bool``: the 4-connected pieces of ``mask`` of at least :data:`MIN_PIECE`
+    of the image."""
+    _, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=4)
+    big = stats[:, cv2.CC_STAT_AREA] >= MIN_PIECE * mask.size
+    big[0] = False
+    return big[lab]
+
+
 def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
                 samples: DepthSamples, beam_r: float, edges: np.ndarray | None = None,
                 rel_tol: float = 0.05) -> Floor | None:
@@ -142,16 +166,9 @@ def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
     h = float(np.percentile(y_k[inside], HEIGHT_QUANTILE))
     if not h > MIN_DROP_M:  # the returns there do not lie below the camera: no floor
         return None
-    sees = np.abs(y_k - h) < max(0.03, 0.02 * h)
-    ones = np.ones(int(sees.sum()))
-    support = within_px(splat(region.shape, samples.uv[sees], ones, ones)[1] > 0,
-                        max(1, round(SUPPORT_BEAMS * beam_r)))
+    sees = sees_level(y_k, h)
     depth = plane_depth(rays, -u, h, min_cos=1e-3)  # the plane (-up) . X = h
-    mask = region & support & np.isfinite(depth)
-    _, lab, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=4)
-    big = stats[:, cv2.CC_STAT_AREA] >= MIN_PIECE * mask.size
-    big[0] = False
-    mask = big[lab]
+    mask = big_pieces(region & level_support(samples, sees, region.shape, beam_r) & np.isfinite(depth))
     if not mask.any():
         return None
     if edges is not None:

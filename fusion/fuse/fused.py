@@ -53,6 +53,13 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
    the floor within two footprints and grown from there up to the image's edges where
    the aligned net sees nothing in front of the plane (``floor_grow``, tolerance
    ``plane_rel_tol``); off panes. It joins the ``plane`` source.
+6b. In the dark (``dark_levels``, :mod:`mmfusion.fuse.dark_levels`): the floor and the
+   ceiling at the heights mmWave's farthest horizontal layers of returns give, kept on
+   the dark pixels where mmWave sees them and its map agrees with the plane (within
+   ``transparent_m`` and ``transparent_rel``); off panes and the lit floor.
+
+The edge-on Hough transforms, the floor and the dark floor and ceiling run on a second
+core (one background thread) while the other steps do; the maps are the same.
 
 The output depth is the reliability-weighted blend of the RGB and mmWave depths, the
 plane's depth on panes; the source map says which dominated each pixel.
@@ -71,6 +78,7 @@ import numpy as np
 
 from mmfusion.errors import InputError
 from mmfusion.fuse.align import DepthSamples, footprints_px, sample_image
+from mmfusion.fuse.dark_levels import dark_levels
 from mmfusion.fuse.edge_on import edge_lines, edge_on_panes, may_occlude, pane_rectangle
 from mmfusion.fuse.floor import floor_plane
 from mmfusion.fuse.masks import ramp, rgb_lit
@@ -114,6 +122,7 @@ FUSED_DEFAULTS: dict = {
     "floor_grow": True,
     "dark_coplanar": True,
     "edge_on_panes": True,
+    "dark_levels": True,
 }
 """Options of the ``fused`` fuser (see the module docstring; docs/fusion.md)."""
 
@@ -262,6 +271,10 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
         floor = _worker().submit(
             lambda: floor_plane(aligned, _pixel_rays(inputs.camera), inputs.up, lit, smp, beam_r,
                                 edges() if o["floor_grow"] else None, o["plane_rel_tol"]))
+    levels = None
+    if o["dark_levels"] and inputs.camera is not None:  # step 6b, on the second core
+        levels = _worker().submit(dark_levels, smp, _pixel_rays(inputs.camera), inputs.up, mm, lit,
+                                  beam_r, o["transparent_m"], o["transparent_rel"])
 
     # 2. local scale from the residual log ratios, two passes
     a_k = sample_image(aligned, smp.uv)
@@ -370,8 +383,9 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
             _claim(plane, plane_depth, plane_conf, mask, dp, pane.confidence)
 
     # 6. the floor: a horizontal plane at the height mmWave's floor returns give
-    if floor is not None:
-        fl = floor.result()
+    # 6b. in the dark, the floor and the ceiling where mmWave alone sees them
+    found = ([floor.result()] if floor is not None else []) + (levels.result() if levels is not None else [])
+    for fl in found:
         if fl is not None:
             on = fl.mask & ~plane
             plane |= on

@@ -1,0 +1,83 @@
+"""The floor and the ceiling in the dark, from mmWave alone.
+
+Where the image is dark the net says nothing, and the floor of :mod:`mmfusion.fuse.floor`
+(drawn by the net) is not there; what is left is mmWave, whose beams meet the floor and
+the ceiling at grazing incidence: a beam's return is the nearest strong point of its
+long footprint, so its depth reads short and blurs across the footprint. But both are
+horizontal planes (the headset knows up), and mmWave's returns give their heights:
+
+1. heights of the returns below the camera (the floor) or above it (the ceiling),
+   those beyond :data:`~mmfusion.fuse.floor.MIN_DROP_M`; the plane is the farthest
+   horizontal layer of them: a first height h0, the median of those beyond 0.9 x their
+   95th percentile (the floor, not a table top; the ceiling, not a lamp); its height
+   h, the :data:`~mmfusion.fuse.floor.HEIGHT_QUANTILE` quantile of the returns within
+   max(5 cm, 5 %) of h0 (as in the floor's step 3: a return that reads short lies
+   nearer the camera's height than the plane, never beyond it);
+2. kept on the dark pixels (lit < 0.5) whose ray meets the plane, within
+   :data:`~mmfusion.fuse.floor.SUPPORT_BEAMS` footprint radii of a return that sees
+   it, where the mmWave map agrees with the plane's depth within max(``tol_m``,
+   ``tol_rel`` x depth) (a chair or a wall in the beams reads nearer or farther by more),
+   in connected pieces of at least :data:`~mmfusion.fuse.floor.MIN_PIECE` of the image.
+
+No image edges bound it (there are none in the dark): the mmWave map's agreement does.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mmfusion.fuse.align import DepthSamples
+from mmfusion.fuse.floor import (
+    HEIGHT_QUANTILE,
+    MIN_DROP_M,
+    MIN_RETURNS,
+    Floor,
+    big_pieces,
+    level_support,
+    sees_level,
+)
+from mmfusion.fuse.planes import plane_depth
+
+
+def level_height(y_k: np.ndarray) -> float | None:
+    """The height [m] of the farthest horizontal layer of returns at distances ``y_k``
+    [m] from the camera's height, measured away from it (step 1 of the module
+    docstring); None with fewer than :data:`~mmfusion.fuse.floor.MIN_RETURNS` beyond
+    :data:`~mmfusion.fuse.floor.MIN_DROP_M` or around the layer."""
+    yc = y_k[y_k > MIN_DROP_M]
+    if yc.size < MIN_RETURNS:
+        return None
+    h0 = float(np.median(yc[yc > 0.9 * np.percentile(yc, 95)]))
+    near = yc[np.abs(yc - h0) < max(0.05, 0.05 * h0)]
+    if near.size < MIN_RETURNS:
+        return None
+    return float(np.percentile(near, HEIGHT_QUANTILE))
+
+
+def dark_levels(samples: DepthSamples, rays: np.ndarray, up, mm: np.ndarray, lit: np.ndarray,
+                beam_r: float, tol_m: float, tol_rel: float) -> list[Floor]:
+    """The floor and the ceiling on the dark pixels (module docstring), each a
+    :class:`~mmfusion.fuse.floor.Floor` (``height_m`` its distance from the camera's
+    height [m]); from the returns, the unit pixel rays ``[H, W, 3]``, up (camera frame),
+    the mmWave map ``[H, W]`` [m], the lit map ``[H, W]`` in [0, 1] and the footprint
+    radius ``beam_r`` [px]. Empty without up, returns or dark pixels."""
+    dark = lit < 0.5
+    if up is None or samples.k == 0 or not dark.any():
+        return []
+    u = np.asarray(up, dtype=np.float64)
+    u /= np.linalg.norm(u)
+    out = []
+    for away in (-u, u):  # down to the floor, up to the ceiling
+        y_k = samples.points_m @ away
+        h = level_height(y_k)
+        if h is None:
+            continue
+        sees = sees_level(y_k, h)
+        dp = plane_depth(rays, away, h, min_cos=1e-3)  # the plane away . X = h
+        with np.errstate(invalid="ignore"):
+            agree = ~np.isfinite(mm) | (np.abs(mm - dp) <= np.maximum(tol_m, tol_rel * dp))
+        mask = big_pieces(dark & agree & np.isfinite(dp) & level_support(samples, sees, dark.shape, beam_r))
+        if mask.any():
+            out.append(Floor(mask, np.where(mask, dp, np.nan).astype(np.float32), h,
+                             float(np.mean(samples.confidence[sees]))))
+    return out

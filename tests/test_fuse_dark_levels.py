@@ -1,0 +1,96 @@
+"""Floor and ceiling in the dark from mmWave alone (mmfusion.fuse.dark_levels), in a
+synthetic box room with known truth.
+
+Camera frame: x right, y down, z forward; up = (0, -1, 0). Floor 1.5 m below the camera,
+ceiling 1.2 m above it, side walls at x = -2 m and 2.5 m, far wall at z = 7 m. mmWave
+returns from the first surface along each beam; a quarter of the floor and ceiling
+returns read short (the nearest strong point of a grazing footprint: up to 25 % of the
+range nearer along the beam), as grazing beams do.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mmfusion.fuse.align import align_ranges
+from mmfusion.fuse.dark_levels import dark_levels, level_height
+from mmfusion.fuse.fused import SOURCE, fuse_depth
+from mmfusion.fusion_types import FusionInputs
+from mmfusion.metrics import abs_rel
+from mmfusion.world.camera import Camera
+
+W, H = 320, 180
+CAM = Camera.from_fov(100.0, 16 / 9, W, H)
+UP = np.array([0.0, -1.0, 0.0])
+FLOOR_Y, CEIL_Y, LEFT_X, RIGHT_X, FAR_Z = 1.5, -1.2, -2.0, 2.5, 7.0
+
+
+def _trace(rays):
+    """``(t, which)``: distance [m] along unit rays to the first surface, and which
+    (0 floor, 1 ceiling, 2 wall)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ts = [v / rays[..., a] for a, v in ((1, FLOOR_Y), (1, CEIL_Y), (0, LEFT_X), (0, RIGHT_X), (2, FAR_Z))]
+    ts = np.stack([np.where(np.isfinite(t) & (t > 0), t, np.inf) for t in ts], -1)
+    k = np.argmin(ts, -1)
+    return np.min(ts, -1), np.minimum(k, 2)
+
+
+def _samples(short=0.25, seed=0):
+    az, el = np.meshgrid(np.deg2rad(np.arange(-48, 48.1, 1.5)), np.deg2rad(np.arange(-26, 26.1, 1.5)))
+    d = np.stack([np.sin(az) * np.cos(el), -np.sin(el), np.cos(az) * np.cos(el)], -1).reshape(-1, 3)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    t, which = _trace(d)
+    rng = np.random.default_rng(seed)
+    reads_short = (which < 2) & (rng.uniform(size=t.size) < 0.25)
+    t = np.where(reads_short, t * (1 - rng.uniform(0, short, t.size)), t)
+    return align_ranges(t, d, np.zeros(3), CAM, np.full(t.size, 0.6))
+
+
+def test_level_heights_are_the_floor_and_the_ceiling():
+    """The farthest layer of returns below and above the camera is the floor (1.5 m)
+    and the ceiling (1.2 m) within 3 cm, although a quarter of their returns read up
+    to 25 % short (they lie nearer the camera's height)."""
+    smp = _samples()
+    assert abs(level_height(smp.points_m @ -UP) - FLOOR_Y) < 0.03
+    assert abs(level_height(smp.points_m @ UP) - (-CEIL_Y)) < 0.03
+    assert level_height(np.array([0.1, 0.2, 0.25])) is None  # nothing beyond 0.3 m
+
+
+def test_dark_fused_map_takes_floor_and_ceiling_planes():
+    """Lights off: with ``dark_levels`` more than half of the floor and ceiling pixels
+    (those the beams' support and the mmWave map's agreement reach) are the plane, 98 %
+    of them within 2 cm; under 4 % of the wall pixels are taken (at the corners, where
+    the planes meet the walls) and the walls' AbsRel is no worse; the map's AbsRel drops
+    below three quarters of that without it. Lit, nothing changes (the net draws the floor
+    there)."""
+    rays = CAM.pixel_rays()
+    t, which = _trace(rays)
+    truth = (t * rays[..., 2]).astype(np.float32)
+    level = which < 2
+    smp = _samples()
+    for lit in (False, True):
+        rgb = np.full((H, W, 3), 3 if not lit else 150, np.uint8)
+        net = truth * np.float32(1.3)  # a net that is metric but off by 30 %
+        inp = FusionInputs(np.full((H, W), np.nan, np.float32), np.zeros((H, W), np.float32), rgb,
+                           net, "metric", smp, CAM, up=UP)
+        on = fuse_depth(inp).fused
+        off = fuse_depth(inp, {"dark_levels": False}).fused
+        if lit:
+            assert np.array_equal(on.depth, off.depth, equal_nan=True)
+            continue
+        err = np.abs(on.depth - truth)
+        taken = on.source == SOURCE["plane"]
+        assert np.mean(taken[level]) > 0.5  # the beams reach 26 deg up and down, the image 34
+        assert np.mean(err[taken & level] < 0.02) > 0.98
+        wall = ~level
+        assert np.mean(taken[wall]) < 0.04  # at the corners only, where the planes meet
+        assert abs_rel(on.depth[wall], truth[wall]) <= abs_rel(off.depth[wall], truth[wall]) + 0.001
+        assert abs_rel(on.depth, truth) < 0.75 * abs_rel(off.depth, truth)
+
+
+def test_no_levels_without_up_or_in_the_light():
+    smp = _samples()
+    rays = CAM.pixel_rays().astype(np.float32)
+    mm = np.full((H, W), 3.0, np.float32)
+    assert dark_levels(smp, rays, None, mm, np.zeros((H, W)), 4.0, 0.15, 0.1) == []
+    assert dark_levels(smp, rays, UP, mm, np.ones((H, W)), 4.0, 0.15, 0.1) == []
