@@ -6,9 +6,11 @@ floor plane and the edge-on panes run as in the bench), with a synthetic image (
 colours plus noise) and a synthetic net depth (ground truth with a wrong scale, shift and
 a smooth drift) of the same size, so that the figure does not depend on a depth net. Only
 ``fuser.fuse`` is timed (sample alignment and the net are not), ``--repeat`` times after
-one warm-up, for ``global-ls``, ``fused`` and ``fused`` without its edge-on panes (their
-cost, in the same run); the median is printed with the ratio to the 100 ms target (below 1 meets it)
-and the machine's load average (the CPUs are shared: read the figure with it).
+one warm-up, for ``global-ls``, ``fused``, ``fused`` without its edge-on panes (their
+cost, in the same run) and ``fused`` on the frame with its image darkened 50-fold (the
+lights off: the dark panes, floor and ceiling run instead of the net's); the median is
+printed with the ratio to the 100 ms target (below 1 meets it) and the machine's load
+average (the CPUs are shared: read the figure with it).
 
 Run: ``OMP_NUM_THREADS=1 python benchmarks/bench_fuser.py [--repeat N] [--threads T]``.
 """
@@ -16,6 +18,7 @@ Run: ``OMP_NUM_THREADS=1 python benchmarks/bench_fuser.py [--repeat N] [--thread
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 
 import numpy as np
@@ -53,14 +56,17 @@ def main() -> None:
 
     print(f"frame {w}x{h}, {smp.k} mmWave samples, torch threads {args.threads}, "
           f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
-    for label, name, opts in (("global-ls", "global-ls", {}), ("fused", "fused", {}),
-                              ("fused, no edge-on panes", "fused", {"edge_on_panes": False})):
+    dark = dataclasses.replace(inputs, rgb=(inputs.rgb // 50).astype(np.uint8))
+    for label, name, opts, frame in (
+            ("global-ls", "global-ls", {}, inputs), ("fused", "fused", {}, inputs),
+            ("fused, no edge-on panes", "fused", {"edge_on_panes": False}, inputs),
+            ("fused, lights off", "fused", {}, dark)):
         fuser = reg.create("fuser", name, opts)
-        fuser.fuse(inputs)  # warm-up
+        fuser.fuse(frame)  # warm-up
         times = []
         for _ in range(args.repeat):
             t0 = time.perf_counter()
-            fuser.fuse(inputs)
+            fuser.fuse(frame)
             times.append(time.perf_counter() - t0)
         med = float(np.median(times))
         print(f"{label:24s} median {1e3 * med:7.1f} ms  (min {1e3 * min(times):.1f} ms)  "
