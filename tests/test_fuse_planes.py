@@ -347,3 +347,26 @@ def test_sidelobe_footprint_is_centred_on_the_pixel_holding_the_sample():
     rows, cols = np.nonzero(fp)
     assert fp[5, 10]
     assert rows.mean() == 5.0 and cols.mean() == 10.0
+
+
+def test_hull_from_row_ends_is_the_hull_of_every_pixel():
+    """The convex hull drawn from each row's first and last pixel is pixel for pixel the
+    one OpenCV draws from all the mask's pixels (random blobs, a single pixel, a line)."""
+    import cv2
+
+    from mmfusion.fuse.planes import _hull
+
+    rng = np.random.default_rng(5)
+    masks = [rng.uniform(size=(60, 90)) > 0.97, np.zeros((60, 90), bool), np.zeros((60, 90), bool)]
+    masks[1][20, 30] = True
+    masks[2][10:50, 40] = True
+    for _ in range(5):
+        m = np.zeros((60, 90), np.uint8)
+        for _ in range(3):
+            centre = (int(rng.integers(0, 90)), int(rng.integers(0, 60)))
+            cv2.circle(m, centre, int(rng.integers(2, 15)), 1, -1)
+        masks.append(m > 0)
+    for m in masks:
+        ref = np.zeros(m.shape, np.uint8)
+        cv2.fillConvexPoly(ref, cv2.convexHull(cv2.findNonZero(m.astype(np.uint8))), 1)
+        assert np.array_equal(_hull(m), ref)

@@ -303,9 +303,14 @@ pane's seeded region for the component to join the pane."""
 
 
 def _hull(mask: np.ndarray) -> np.ndarray:
-    """``[H, W] uint8``: 1 inside the convex hull of the (non-empty) ``mask``."""
+    """``[H, W] uint8``: 1 inside the convex hull of the (non-empty) ``mask`` (the hull of
+    each row's first and last pixel, which is the hull of them all)."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    first = np.argmax(mask[rows], axis=1)
+    last = mask.shape[1] - 1 - np.argmax(mask[rows, ::-1], axis=1)
+    pts = np.concatenate([np.stack([first, rows], 1), np.stack([last, rows], 1)]).astype(np.int32)
     hull = np.zeros(mask.shape, np.uint8)
-    cv2.fillConvexPoly(hull, cv2.convexHull(cv2.findNonZero(mask.astype(np.uint8))), 1)
+    cv2.fillConvexPoly(hull, cv2.convexHull(pts[:, None, :]), 1)
     return hull
 
 
@@ -315,8 +320,8 @@ def _inside_hull(mask: np.ndarray, lab: np.ndarray, n_lab: int) -> np.ndarray:
     furniture in front of it cuts it into pieces, and a piece between two chairs where
     both sensors see beyond the plane is the same pane, not connected in the image."""
     hull = _hull(mask)
-    inside = np.bincount(lab.reshape(-1), weights=hull.reshape(-1).astype(np.float64), minlength=n_lab)
-    total = np.bincount(lab.reshape(-1), minlength=n_lab).astype(np.float64)
+    inside = np.bincount(lab[hull > 0], minlength=n_lab)
+    total = np.bincount(lab.reshape(-1), minlength=n_lab)
     join = inside >= HULL_SHARE * np.maximum(total, 1)
     join[0] = False
     return join[lab]
@@ -325,13 +330,17 @@ def _inside_hull(mask: np.ndarray, lab: np.ndarray, n_lab: int) -> np.ndarray:
 def _sidelobe_footprints(pane: Pane, samples: DepthSamples, shape: tuple[int, int]) -> np.ndarray:
     """``[H, W] bool``: the footprints of the beams whose range is the pane's rho_perp
     (within :data:`SUPPORT_TOL`), i.e. that see the pane's specular point."""
-    out = np.zeros(shape, np.uint8)
-    for k in np.flatnonzero(np.abs(samples.range_m - pane.rho_m) <= pane.rho_tol_m):
-        u, v = samples.uv[k]
-        # the pixel holding uv (u right, v down; pixel centres at +0.5) is (floor(u), floor(v))
-        r = max(1, int(round(samples.footprint_px[k])))
-        cv2.circle(out, (int(np.floor(u)), int(np.floor(v))), r, 1, -1)
-    return out > 0
+    out = np.zeros(shape, bool)
+    ks = np.flatnonzero(np.abs(samples.range_m - pane.rho_m) <= pane.rho_tol_m)
+    # the pixel holding uv (u right, v down; pixel centres at +0.5) is (floor(u), floor(v))
+    j = np.clip(np.floor(samples.uv[ks, 0]).astype(np.int64), 0, shape[1] - 1)
+    i = np.clip(np.floor(samples.uv[ks, 1]).astype(np.int64), 0, shape[0] - 1)
+    radius = np.maximum(1, np.round(samples.footprint_px[ks])).astype(np.int64)
+    for r in np.unique(radius):  # a disk of radius r around each centre of that radius
+        centres = np.zeros(shape, bool)
+        centres[i[radius == r], j[radius == r]] = True
+        out |= within_px(centres, r)
+    return out
 
 
 EDGE_BLUR_PX = 2.0
