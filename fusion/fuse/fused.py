@@ -227,9 +227,6 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     smp = samples_or_grid(inputs)
     edge_on = (o["edge_on_panes"] and inputs.camera is not None and inputs.up is not None
                and inputs.net_depth is not None)
-    # the edge-on panes' Hough transforms need the returns only: they run on a second
-    # core while the steps below do (numpy, OpenCV and torch release the GIL)
-    lines = _worker().submit(edge_lines, smp, inputs.up) if edge_on else None
     spacing = float(np.median(2.0 * footprints_px(smp.uv))) if smp.k else 8.0
     beam_r = float(np.median(smp.footprint_px)) if smp.k else 4.0
     sig_mm = max(1.0, o["mmwave_sigma_beams"] * spacing)
@@ -238,16 +235,17 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     gray = gray01(inputs.rgb) if inputs.rgb is not None else None
     conf = smp.confidence
 
-    # 4. mmWave dense map (normalized convolution, then edge-aware)
+    # 4. mmWave dense map (normalized convolution, then edge-aware); with a net, on the
+    # second core while steps 1-3 run
     mm_w = np.maximum(conf, 1e-3)
-    mm, mm_density = normalized_blur((h, w), smp.uv, smp.depth_m, mm_w, sig_mm)
-    mm_conf, _ = normalized_blur((h, w), smp.uv, conf, np.ones_like(conf), sig_mm)
-    if gray is not None:
-        mm = guided(gray, mm, rad, o["guide_eps"])
-    mm_conf = np.nan_to_num(mm_conf) * np.clip(mm_density, 0, 1)
+    mm_job = _worker().submit(_mmwave_map, smp, (h, w), mm_w, sig_mm, gray, rad, o["guide_eps"])
+    # the edge-on panes' Hough transforms need the returns only: they run on the second
+    # core too, next (numpy, OpenCV and torch release the GIL)
+    lines = _worker().submit(edge_lines, smp, inputs.up) if edge_on else None
     lit = rgb_lit(gray, rad) if gray is not None else np.ones((h, w), np.float32)
     empty = np.zeros((h, w), dtype=bool)
     if inputs.net_depth is None:
+        mm, mm_conf = mm_job.result()
         ok = np.isfinite(mm)
         fused = FusedDepth(mm.astype(np.float32), np.clip(mm_conf, 0, 1).astype(np.float32),
                            np.where(ok, SOURCE["mmwave"], SOURCE["none"]).astype(np.uint8))
@@ -273,8 +271,9 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
                                 edges() if o["floor_grow"] else None, o["plane_rel_tol"]))
     levels = None
     if o["dark_levels"] and inputs.camera is not None:  # step 6b, on the second core
-        levels = _worker().submit(dark_levels, smp, _pixel_rays(inputs.camera), inputs.up, mm, lit,
-                                  beam_r, o["transparent_m"], o["transparent_rel"])
+        levels = _worker().submit(  # queued after the mmWave map, so it is there
+            lambda: dark_levels(smp, _pixel_rays(inputs.camera), inputs.up, mm_job.result()[0], lit,
+                                beam_r, o["transparent_m"], o["transparent_rel"]))
 
     # 2. local scale from the residual log ratios, two passes
     a_k = sample_image(aligned, smp.uv)
@@ -325,6 +324,7 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     frac_t, _ = normalized_blur((h, w), smp.uv, transp_k.astype(np.float64), wk + transp_k, sig_mm)
     transparent = np.nan_to_num(frac_t) > 0.5
     w_rgb = lit * consistent * ~transparent
+    mm, mm_conf = mm_job.result()
     w_rgb = np.where(np.isfinite(mm), w_rgb, 1.0)
     w_rgb = np.where(np.isfinite(rgb_depth), w_rgb, 0.0).astype(np.float32)
 
@@ -405,6 +405,19 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     source = np.where(np.isfinite(depth), source, SOURCE["none"]).astype(np.uint8)
     return FusedDetail(FusedDepth(depth, confidence, source), aligned, rgb_depth, mm, w_rgb,
                        lit, transparent, consistent.astype(np.float32), plane, (s, t))
+
+
+def _mmwave_map(smp: DepthSamples, shape: tuple[int, int], weights: np.ndarray, sigma_px: float,
+                gray: np.ndarray | None, radius_px: int, eps: float) -> tuple[np.ndarray, np.ndarray]:
+    """Step 4: ``(mm, mm_conf)``, the mmWave depth map [m] (the samples' normalized
+    convolution of std ``sigma_px``, then the guided filter on ``gray``) and its
+    confidence in [0, 1] (the spread sample confidence times the sample density), both
+    ``[H, W]``."""
+    mm, density = normalized_blur(shape, smp.uv, smp.depth_m, weights, sigma_px)
+    mm_conf, _ = normalized_blur(shape, smp.uv, smp.confidence, np.ones_like(smp.confidence), sigma_px)
+    if gray is not None:
+        mm = guided(gray, mm, radius_px, eps)
+    return mm, np.nan_to_num(mm_conf) * np.clip(density, 0, 1)
 
 
 _WORKERS: dict[int, ThreadPoolExecutor] = {}
