@@ -57,12 +57,12 @@ def test_level_heights_are_the_floor_and_the_ceiling():
 
 
 def test_dark_fused_map_takes_floor_and_ceiling_planes():
-    """Lights off: with ``dark_levels`` more than half of the floor and ceiling pixels
-    (those the beams' support and the mmWave map's agreement reach) are the plane, 98 %
-    of them within 2 cm; under 4 % of the wall pixels are taken (at the corners, where
-    the planes meet the walls) and the walls' AbsRel is no worse; the map's AbsRel drops
-    below three quarters of that without it. Lit, nothing changes (the net draws the floor
-    there)."""
+    """Lights off: with ``dark_levels`` more than 70 % of the floor and ceiling pixels
+    (those the mmWave map's agreement reaches from the beams' support) are the plane,
+    98 % of them within 2 cm; under 8 % of the wall pixels are taken (near the corners,
+    where the planes meet the walls and the spread map agrees with both), the walls'
+    AbsRel rising by at most 0.002; the map's AbsRel drops below 0.7 of that without it.
+    Lit, nothing changes (the net draws the floor there)."""
     rays = CAM.pixel_rays()
     t, which = _trace(rays)
     truth = (t * rays[..., 2]).astype(np.float32)
@@ -80,12 +80,12 @@ def test_dark_fused_map_takes_floor_and_ceiling_planes():
             continue
         err = np.abs(on.depth - truth)
         taken = on.source == SOURCE["plane"]
-        assert np.mean(taken[level]) > 0.5  # the beams reach 26 deg up and down, the image 34
+        assert np.mean(taken[level]) > 0.7  # the beams reach 26 deg up and down, the image 34
         assert np.mean(err[taken & level] < 0.02) > 0.98
         wall = ~level
-        assert np.mean(taken[wall]) < 0.04  # at the corners only, where the planes meet
-        assert abs_rel(on.depth[wall], truth[wall]) <= abs_rel(off.depth[wall], truth[wall]) + 0.001
-        assert abs_rel(on.depth, truth) < 0.75 * abs_rel(off.depth, truth)
+        assert np.mean(taken[wall]) < 0.08  # near the corners, where the planes meet the walls
+        assert abs_rel(on.depth[wall], truth[wall]) <= abs_rel(off.depth[wall], truth[wall]) + 0.002
+        assert abs_rel(on.depth, truth) < 0.7 * abs_rel(off.depth, truth)
 
 
 def test_no_levels_without_up_or_in_the_light():

@@ -13,11 +13,14 @@ horizontal planes (the headset knows up), and mmWave's returns give their height
    h, the :data:`~mmfusion.fuse.floor.HEIGHT_QUANTILE` quantile of the returns within
    max(5 cm, 5 %) of h0 (as in the floor's step 3: a return that reads short lies
    nearer the camera's height than the plane, never beyond it);
-2. kept on the dark pixels (lit < 0.5) whose ray meets the plane, within
+2. seeded on the dark pixels (lit < 0.5) whose ray meets the plane, within
    :data:`~mmfusion.fuse.floor.SUPPORT_BEAMS` footprint radii of a return that sees
    it, where the mmWave map agrees with the plane's depth within max(``tol_m``,
-   ``tol_rel`` x depth) (a chair or a wall in the beams reads nearer or farther by more),
-   in connected pieces of at least :data:`~mmfusion.fuse.floor.MIN_PIECE` of the image.
+   ``tol_rel`` x depth) or has no value (a chair or a wall in the beams reads nearer or
+   farther by more), and grown from there over the connected dark pixels where the
+   map has a value that agrees (a coarse codebook's plane-seeing returns are few and
+   far between: their footprints alone leave the floor in spots); kept in connected
+   pieces of at least :data:`~mmfusion.fuse.floor.MIN_PIECE` of the image.
 
 No image edges bound it (there are none in the dark): the mmWave map's agreement does.
 """
@@ -33,6 +36,7 @@ from mmfusion.fuse.floor import (
     MIN_RETURNS,
     Floor,
     big_pieces,
+    grown,
     level_support,
     sees_level,
 )
@@ -75,8 +79,10 @@ def dark_levels(samples: DepthSamples, rays: np.ndarray, up, mm: np.ndarray, lit
         sees = sees_level(y_k, h)
         dp = plane_depth(rays, away, h, min_cos=1e-3)  # the plane away . X = h
         with np.errstate(invalid="ignore"):
-            agree = ~np.isfinite(mm) | (np.abs(mm - dp) <= np.maximum(tol_m, tol_rel * dp))
-        mask = big_pieces(dark & agree & np.isfinite(dp) & level_support(samples, sees, dark.shape, beam_r))
+            close = np.isfinite(mm) & (np.abs(mm - dp) <= np.maximum(tol_m, tol_rel * dp))
+        on = dark & np.isfinite(dp)
+        seed = on & (close | ~np.isfinite(mm)) & level_support(samples, sees, dark.shape, beam_r)
+        mask = big_pieces(grown(seed, on & close))
         if mask.any():
             out.append(Floor(mask, np.where(mask, dp, np.nan).astype(np.float32), h,
                              float(np.mean(samples.confidence[sees]))))

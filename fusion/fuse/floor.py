@@ -102,8 +102,13 @@ def grow_floor(seed: np.ndarray, plane_z: np.ndarray, aligned: np.ndarray, lit: 
     ``[H, W]``; ``plane_z`` NaN where the ray does not meet the plane."""
     with np.errstate(invalid="ignore"):
         cand = (lit >= 0.5) & ~edges & np.isfinite(plane_z) & (aligned >= (1.0 - rel_tol) * plane_z)
-    cand |= seed
-    _, lab = cv2.connectedComponents(cand.astype(np.uint8), connectivity=4)
+    return grown(seed, cand)
+
+
+def grown(seed: np.ndarray, cand: np.ndarray) -> np.ndarray:
+    """``[H, W] bool``: the 4-connected components of ``cand | seed`` that hold a pixel
+    of ``seed`` (both ``[H, W] bool``)."""
+    _, lab = cv2.connectedComponents((cand | seed).astype(np.uint8), connectivity=4)
     keep = np.zeros(int(lab.max()) + 1, dtype=bool)
     keep[lab[seed]] = True
     keep[0] = False
