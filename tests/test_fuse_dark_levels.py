@@ -73,8 +73,8 @@ def test_dark_fused_map_takes_floor_and_ceiling_planes():
         net = truth * np.float32(1.3)  # a net that is metric but off by 30 %
         inp = FusionInputs(np.full((H, W), np.nan, np.float32), np.zeros((H, W), np.float32), rgb,
                            net, "metric", smp, CAM, up=UP)
-        on = fuse_depth(inp).fused
-        off = fuse_depth(inp, {"dark_levels": False}).fused
+        on = fuse_depth(inp, {"dark_walls": False}).fused
+        off = fuse_depth(inp, {"dark_levels": False, "dark_walls": False}).fused
         if lit:
             assert np.array_equal(on.depth, off.depth, equal_nan=True)
             continue
@@ -94,3 +94,52 @@ def test_no_levels_without_up_or_in_the_light():
     mm = np.full((H, W), 3.0, np.float32)
     assert dark_levels(smp, rays, None, mm, np.zeros((H, W)), 4.0, 0.15, 0.1) == []
     assert dark_levels(smp, rays, UP, mm, np.ones((H, W)), 4.0, 0.15, 0.1) == []
+
+
+def test_dark_walls_are_the_room_walls():
+    """The walls found in the dark are the box room's three walls: each plane within
+    2 deg and 5 cm of one of them (x = -2 m, x = 2.5 m, z = 7 m; the plane through the
+    mask's points), none elsewhere, and all three found."""
+    from mmfusion.fuse.dark_walls import dark_walls
+
+    smp = _samples()
+    rays = CAM.pixel_rays().astype(np.float32)
+    mm = fuse_depth(FusionInputs(np.full((H, W), np.nan, np.float32), np.zeros((H, W), np.float32),
+                                 np.full((H, W, 3), 3, np.uint8), None, "metric", smp, CAM, up=UP)
+                    ).fused.depth
+    walls = dark_walls(smp, rays, UP, mm, np.zeros((H, W)), 4.0, 0.15, 0.1)
+    planes = {"left": (np.array([1.0, 0, 0]), LEFT_X), "right": (np.array([1.0, 0, 0]), RIGHT_X),
+              "far": (np.array([0, 0, 1.0]), FAR_Z)}
+    seen = set()
+    for wall in walls:
+        ok = np.isfinite(wall.depth_m)
+        pts = (wall.depth_m[ok] / rays[ok][:, 2])[:, None] * rays[ok]
+        centre = pts.mean(axis=0)
+        normal = np.linalg.svd(pts - centre, full_matrices=False)[2][-1]
+        match = [k for k, (n, v) in planes.items()
+                 if np.degrees(np.arccos(min(1.0, abs(normal @ n)))) < 2.0 and abs(centre @ n - v) < 0.05]
+        assert match, f"a wall that is none of the room's: normal {normal.round(3)}, centre {centre.round(2)}"
+        seen.update(match)
+    assert seen == set(planes)
+
+
+def test_dark_walls_take_the_wall_pixels():
+    """Lights off: with ``dark_walls`` the walls' AbsRel drops below 0.7 of that
+    without it (the spread mmWave map rounds their corners), and the map's too; nothing
+    changes lit."""
+    rays = CAM.pixel_rays()
+    t, which = _trace(rays)
+    truth = (t * rays[..., 2]).astype(np.float32)
+    wall = which == 2
+    smp = _samples()
+    for lit in (False, True):
+        rgb = np.full((H, W, 3), 3 if not lit else 150, np.uint8)
+        inp = FusionInputs(np.full((H, W), np.nan, np.float32), np.zeros((H, W), np.float32), rgb,
+                           truth * np.float32(1.3), "metric", smp, CAM, up=UP)
+        on = fuse_depth(inp).fused
+        off = fuse_depth(inp, {"dark_walls": False}).fused
+        if lit:
+            assert np.array_equal(on.depth, off.depth, equal_nan=True)
+            continue
+        assert abs_rel(on.depth[wall], truth[wall]) < 0.7 * abs_rel(off.depth[wall], truth[wall])
+        assert abs_rel(on.depth, truth) < abs_rel(off.depth, truth)

@@ -136,11 +136,11 @@ def test_fused_paints_the_edge_on_pane(lit):
     mm = np.full((H, W), np.nan, np.float32)
     inp = FusionInputs(mm, np.zeros((H, W), np.float32), rgb, seen, "metric", _samples("glass"), CAM,
                        up=UP)
-    det = fuse_depth(inp)
+    det = fuse_depth(inp, {"dark_walls": False})  # the pane alone (walls in the dark: their own test)
     err = np.abs(det.fused.depth - truth)
     assert np.mean(err[glass] < 0.05) > 0.9
     assert np.mean(det.fused.source[glass] == SOURCE["plane"]) > 0.9
-    off = fuse_depth(inp, {"edge_on_panes": False})
+    off = fuse_depth(inp, {"edge_on_panes": False, "dark_walls": False})
     assert np.mean(det.plane[~glass] & ~off.plane[~glass]) < 0.02  # the pane stays on the glass
     opaque = ~glass & np.isfinite(truth)
     worse = abs_rel(det.fused.depth[opaque], truth[opaque]) - abs_rel(off.fused.depth[opaque], truth[opaque])

@@ -58,6 +58,20 @@ def level_height(y_k: np.ndarray) -> float | None:
     return float(np.percentile(near, HEIGHT_QUANTILE))
 
 
+def dark_region(on: np.ndarray, dp: np.ndarray, mm: np.ndarray, support: np.ndarray,
+                tol_m: float, tol_rel: float) -> np.ndarray:
+    """``[H, W] bool``: a plane's region in the dark (step 2 of the module docstring),
+    among the pixels ``on`` (dark, the ray meeting the plane where it may be) with the
+    plane's depth ``dp`` and the mmWave map ``mm`` [m]: seeded where mmWave sees the
+    plane (``support``) and its map agrees within max(``tol_m``, ``tol_rel`` x depth)
+    or has no value, grown over the connected pixels where the map has a value that
+    agrees, in pieces of at least :data:`~mmfusion.fuse.floor.MIN_PIECE` of the image."""
+    with np.errstate(invalid="ignore"):
+        close = np.isfinite(mm) & (np.abs(mm - dp) <= np.maximum(tol_m, tol_rel * dp))
+    seed = on & (close | ~np.isfinite(mm)) & support
+    return big_pieces(grown(seed, on & close))
+
+
 def dark_levels(samples: DepthSamples, rays: np.ndarray, up, mm: np.ndarray, lit: np.ndarray,
                 beam_r: float, tol_m: float, tol_rel: float) -> list[Floor]:
     """The floor and the ceiling on the dark pixels (module docstring), each a
@@ -78,11 +92,8 @@ def dark_levels(samples: DepthSamples, rays: np.ndarray, up, mm: np.ndarray, lit
             continue
         sees = sees_level(y_k, h)
         dp = plane_depth(rays, away, h, min_cos=1e-3)  # the plane away . X = h
-        with np.errstate(invalid="ignore"):
-            close = np.isfinite(mm) & (np.abs(mm - dp) <= np.maximum(tol_m, tol_rel * dp))
-        on = dark & np.isfinite(dp)
-        seed = on & (close | ~np.isfinite(mm)) & level_support(samples, sees, dark.shape, beam_r)
-        mask = big_pieces(grown(seed, on & close))
+        mask = dark_region(dark & np.isfinite(dp), dp, mm, level_support(samples, sees, dark.shape, beam_r),
+                           tol_m, tol_rel)
         if mask.any():
             out.append(Floor(mask, np.where(mask, dp, np.nan).astype(np.float32), h,
                              float(np.mean(samples.confidence[sees]))))

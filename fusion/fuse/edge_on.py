@@ -21,7 +21,7 @@ seen at the same angle returns from its whole face, at every height.
    :data:`HOUGH_BIN_M`, :data:`PEAKS_PER_SLAB`);
 2. two lines of one plane at least :data:`MIN_HEIGHT_M` apart are a candidate (each
    line with its strongest such partner only: lines are taken strongest first); its
-   line is refined to where the two slabs' returns are densest (:func:`_refine`) and
+   line is refined to where the two slabs' returns are densest (:func:`refine_line`) and
    snapped to the normal of a plane known precisely (a pane found head-on, ``known``,
    whose own returns take no part) within :data:`SNAP_DEG`;
 3. it is a pane when the returns on it (within
@@ -130,21 +130,22 @@ class EdgeOnPane:
     confidence: float
 
 
-def _unit(v) -> np.ndarray:
+def unit(v) -> np.ndarray:
+    """``v`` (a vector) scaled to unit length, float64."""
     v = np.asarray(v, dtype=np.float64)
     return v / np.linalg.norm(v)
 
 
 def horizontal_basis(up) -> np.ndarray:
     """``[2, 3]``: two orthonormal vectors perpendicular to ``up`` (camera frame)."""
-    u = _unit(up)
+    u = unit(up)
     a = np.array([1.0, 0.0, 0.0]) if abs(u[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
     e1 = np.cross(u, a)
     e1 /= np.linalg.norm(e1)
     return np.stack([e1, np.cross(u, e1)])
 
 
-def _fit_line(q: np.ndarray) -> tuple[np.ndarray, float]:
+def fit_line(q: np.ndarray) -> tuple[np.ndarray, float]:
     """Total least squares line n . q = c through 2-D points ``[n, 2]``: (unit n, c)."""
     mean = q.mean(axis=0)
     n = np.linalg.svd(q - mean, full_matrices=False)[2][-1]
@@ -165,12 +166,13 @@ def _head_on(dirs2: np.ndarray, n2: np.ndarray) -> np.ndarray:
     return np.max(np.abs(rep @ n2.T), axis=0) >= np.cos(np.deg2rad(CONE_DEG))
 
 
-def _hough_peaks(proj: np.ndarray, min_votes: int) -> list[tuple[int, float, int]]:
+def hough_peaks(proj: np.ndarray, min_votes: int, max_peaks: int = PEAKS_PER_SLAB
+                ) -> list[tuple[int, float, int]]:
     """The strongest lines (angle index, offset [m], votes: points within 1.5 bins of
     the line) through 2-D points, given
     their projections ``proj [n, A]`` on the A unit line normals, with at least
-    ``min_votes``, at most :data:`PEAKS_PER_SLAB`, one per plane (the bins of lines
-    within :data:`SAME_PLANE` of a peak are suppressed)."""
+    ``min_votes``, at most ``max_peaks``, one per plane (the bins of lines within
+    :data:`SAME_PLANE` of a peak are suppressed)."""
     n_ang = proj.shape[1]
     lo = float(np.floor(proj.min() / HOUGH_BIN_M)) * HOUGH_BIN_M
     nb = int(np.ceil((proj.max() - lo) / HOUGH_BIN_M)) + 1
@@ -187,7 +189,7 @@ def _hough_peaks(proj: np.ndarray, min_votes: int) -> list[tuple[int, float, int
     dj = int(np.ceil(SAME_PLANE[1] / HOUGH_BIN_M))
     out = []
     row_max = acc.max(axis=1)  # kept up to date: only the suppressed rows change
-    for _ in range(PEAKS_PER_SLAB):
+    for _ in range(max_peaks):
         a = int(np.argmax(row_max))  # the first of the largest: np.argmax(acc)'s order
         j = int(np.argmax(acc[a]))
         if acc[a, j] < min_votes:
@@ -213,7 +215,7 @@ def _edge_lines(q: np.ndarray, n2: np.ndarray, height: np.ndarray) -> list[tuple
         i0, i1 = np.searchsorted(hs, [h0, h0 + SLAB_M])
         if i1 - i0 >= MIN_EDGE_RETURNS:
             h_slab = float(0.5 * (hs[(i0 + i1 - 1) // 2] + hs[(i0 + i1) // 2]))  # sorted: the median
-            lines += [(a, c, h_slab, v) for a, c, v in _hough_peaks(ps[i0:i1], MIN_EDGE_RETURNS)]
+            lines += [(a, c, h_slab, v) for a, c, v in hough_peaks(ps[i0:i1], MIN_EDGE_RETURNS)]
     return lines
 
 
@@ -225,7 +227,7 @@ def edge_lines(samples: DepthSamples, up) -> tuple[np.ndarray, list] | None:
     beside its other steps."""
     if up is None or samples.k < 2 * MIN_EDGE_RETURNS:
         return None
-    u = _unit(up)
+    u = unit(up)
     basis = horizontal_basis(u)
     ok = np.isfinite(samples.points_m).all(axis=1)
     ang = np.deg2rad(np.arange(0.0, 180.0, HOUGH_STEP_DEG))
@@ -253,7 +255,7 @@ def edge_on_panes(samples: DepthSamples, up, known=(), lines=None) -> list[EdgeO
     if lines is None:
         return []
     n2, lines = lines
-    u = _unit(up)
+    u = unit(up)
     basis = horizontal_basis(u)
     ok = np.isfinite(samples.points_m).all(axis=1)
     q = samples.points_m @ basis.T  # [K, 2] horizontal position [m]
@@ -285,7 +287,7 @@ def edge_on_panes(samples: DepthSamples, up, known=(), lines=None) -> list[EdgeO
         edges = band & (np.abs(q @ n2[a1] - c1) <= tol)
         if edges.sum() < 2 * MIN_EDGE_RETURNS:
             continue
-        normal2, c = _refine(q, band, *_fit_line(q[edges]))
+        normal2, c = refine_line(q, band, *fit_line(q[edges]))
         snapped = _snap(normal2, axes2)
         if snapped is not None:  # same orientation as normal2, so c keeps its sign
             normal2, c = snapped, _shift(q[band] @ snapped, c)
@@ -333,7 +335,7 @@ def _snap(n: np.ndarray, axes: list[np.ndarray]) -> np.ndarray | None:
     return None
 
 
-def _refine(q: np.ndarray, band: np.ndarray, n: np.ndarray, c: float) -> tuple[np.ndarray, float]:
+def refine_line(q: np.ndarray, band: np.ndarray, n: np.ndarray, c: float) -> tuple[np.ndarray, float]:
     """The line n . q = c moved to where the returns of ``band`` are densest: over the
     normals within :data:`REFINE_DEG` of n (steps of a quarter degree) the offset is
     shifted twice by the median residual of the returns within
@@ -442,7 +444,7 @@ def pane_rectangle(pane: EdgeOnPane, rays: np.ndarray, up) -> np.ndarray:
     from the camera centre meet the pane inside the rectangle its edges bound (from
     the lowest to the highest edge return; along the plane :data:`BAND_M` past the
     farthest and on to the device's side); NaN elsewhere."""
-    u = _unit(up)
+    u = unit(up)
     dp = plane_depth(rays, pane.normal, pane.offset_m)
     with np.errstate(invalid="ignore"):
         t = dp / rays[..., 2]  # distance along the ray to the plane
@@ -467,7 +469,7 @@ def may_occlude(samples: DepthSamples, pane: EdgeOnPane, up) -> np.ndarray:
     the floor and the ceiling beside the pane), is never in front of it. In the dark
     these returns, spread over the image by the beams' width, would otherwise hide the
     pane's lower and upper parts."""
-    height = samples.points_m @ _unit(up)
+    height = samples.points_m @ unit(up)
     lo = min(0.0, pane.bottom_m) + SUPPORT_TOL[0]
     hi = max(0.0, pane.top_m) - SUPPORT_TOL[0]
     return (height > lo) & (height < hi)

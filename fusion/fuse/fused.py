@@ -57,9 +57,13 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
    ceiling at the heights mmWave's farthest horizontal layers of returns give, kept on
    the dark pixels where mmWave sees them and its map agrees with the plane (within
    ``transparent_m`` and ``transparent_rel``); off panes and the lit floor.
+6c. In the dark (``dark_walls``, :mod:`mmfusion.fuse.dark_walls`), when no pane was
+   found: the walls, upright planes through lines of returns at every height, grown
+   as the dark floor is; off everything found before.
 
-The edge-on Hough transforms, the floor and the dark floor and ceiling run on a second
-core (one background thread) while the other steps do; the maps are the same.
+The mmWave map, the edge-on Hough transforms, the floor and the dark floor, ceiling and
+walls run on a second core (one background thread) while the other steps do; the maps
+are the same.
 
 The output depth is the reliability-weighted blend of the RGB and mmWave depths, the
 plane's depth on panes; the source map says which dominated each pixel.
@@ -79,6 +83,7 @@ import numpy as np
 from mmfusion.errors import InputError
 from mmfusion.fuse.align import DepthSamples, footprints_px, sample_image
 from mmfusion.fuse.dark_levels import dark_levels
+from mmfusion.fuse.dark_walls import dark_walls
 from mmfusion.fuse.edge_on import edge_lines, edge_on_panes, may_occlude, pane_rectangle
 from mmfusion.fuse.floor import floor_plane
 from mmfusion.fuse.masks import ramp, rgb_lit
@@ -123,6 +128,7 @@ FUSED_DEFAULTS: dict = {
     "dark_coplanar": True,
     "edge_on_panes": True,
     "dark_levels": True,
+    "dark_walls": True,
 }
 """Options of the ``fused`` fuser (see the module docstring; docs/fusion.md)."""
 
@@ -274,6 +280,11 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
         levels = _worker().submit(  # queued after the mmWave map, so it is there
             lambda: dark_levels(smp, _pixel_rays(inputs.camera), inputs.up, mm_job.result()[0], lit,
                                 beam_r, o["transparent_m"], o["transparent_rel"]))
+    walls = None
+    if o["dark_walls"] and inputs.camera is not None:  # step 6c, on the second core
+        walls = _worker().submit(
+            lambda: dark_walls(smp, _pixel_rays(inputs.camera), inputs.up, mm_job.result()[0], lit,
+                               beam_r, o["transparent_m"], o["transparent_rel"]))
 
     # 2. local scale from the residual log ratios, two passes
     a_k = sample_image(aligned, smp.uv)
@@ -383,8 +394,12 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
             _claim(plane, plane_depth, plane_conf, mask, dp, pane.confidence)
 
     # 6. the floor: a horizontal plane at the height mmWave's floor returns give
-    # 6b. in the dark, the floor and the ceiling where mmWave alone sees them
+    # 6b. in the dark, the floor and the ceiling where mmWave alone sees them; 6c. the
+    # walls, unless a pane was found (the beams through it see the wall behind it)
+    pane_found = bool(plane.any())
     found = ([floor.result()] if floor is not None else []) + (levels.result() if levels is not None else [])
+    if walls is not None:
+        found += [] if pane_found else walls.result()
     for fl in found:
         if fl is not None:
             on = fl.mask & ~plane
