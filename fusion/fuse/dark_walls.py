@@ -19,8 +19,10 @@ one line in the horizontal plane:
    :data:`MIN_SHARE` of the strongest wall's returns, and its plane lies at least
    0.3 m from the array; the plane is the line through them where they are densest
    (:func:`mmfusion.fuse.edge_on.refine_line`);
-3. its region: the dark pixels whose ray meets the plane within 0.3 m of its returns'
-   extent along it, grown as the floor's in the dark
+3. its region: the dark pixels whose ray meets the plane within 0.3 m
+   (:data:`~mmfusion.fuse.edge_on.BAND_M`) of its returns' extent along it and in
+   height (a wall's plane does not go on through the ceiling it meets), grown as the
+   floor's in the dark
    (:func:`mmfusion.fuse.dark_levels.dark_region`) from the footprints of its returns.
 
 A frame in which a pane was found keeps mmWave's map off the planes: the beams that
@@ -113,8 +115,10 @@ def dark_walls(samples: DepthSamples, rays: np.ndarray, up, mm: np.ndarray, lit:
         extent = pts[on] @ along_dir
         dp = plane_depth(rays, normal, offset)
         with np.errstate(invalid="ignore"):
-            along = dp / rays[..., 2] * (rays @ along_dir)
-            near = (along >= extent.min() - BAND_M) & (along <= extent.max() + BAND_M)
+            t = dp / rays[..., 2]  # distance along the ray to the plane
+            along, up_px = t * (rays @ along_dir), t * (rays @ u.astype(np.float32))
+            near = ((along >= extent.min() - BAND_M) & (along <= extent.max() + BAND_M)
+                    & (up_px >= height[on].min() - BAND_M) & (up_px <= height[on].max() + BAND_M))
         inside = dark & np.isfinite(dp) & near
         mask = dark_region(inside, dp, mm, level_support(samples, on, dark.shape, beam_r), tol_m, tol_rel)
         if mask.any():
