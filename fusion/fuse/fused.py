@@ -280,11 +280,6 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
         levels = _worker().submit(  # queued after the mmWave map, so it is there
             lambda: dark_levels(smp, _pixel_rays(inputs.camera), inputs.up, mm_job.result()[0], lit,
                                 beam_r, o["transparent_m"], o["transparent_rel"]))
-    walls = None
-    if o["dark_walls"] and inputs.camera is not None:  # step 6c, on the second core
-        walls = _worker().submit(
-            lambda: dark_walls(smp, _pixel_rays(inputs.camera), inputs.up, mm_job.result()[0], lit,
-                               beam_r, o["transparent_m"], o["transparent_rel"]))
 
     # 2. local scale from the residual log ratios, two passes
     a_k = sample_image(aligned, smp.uv)
@@ -396,10 +391,13 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     # 6. the floor: a horizontal plane at the height mmWave's floor returns give
     # 6b. in the dark, the floor and the ceiling where mmWave alone sees them; 6c. the
     # walls, unless a pane was found (the beams through it see the wall behind it)
-    pane_found = bool(plane.any())
+    walls = None
+    if o["dark_walls"] and inputs.camera is not None and not plane.any() and np.any(lit < 0.5):
+        walls = _worker().submit(dark_walls, smp, _pixel_rays(inputs.camera), inputs.up, mm, lit,
+                                 beam_r, o["transparent_m"], o["transparent_rel"])
     found = ([floor.result()] if floor is not None else []) + (levels.result() if levels is not None else [])
     if walls is not None:
-        found += [] if pane_found else walls.result()
+        found += walls.result()
     for fl in found:
         if fl is not None:
             on = fl.mask & ~plane
