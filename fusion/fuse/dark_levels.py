@@ -36,6 +36,7 @@ from mmfusion.fuse.floor import (
     MIN_RETURNS,
     Floor,
     big_pieces,
+    farthest_layer,
     grown,
     level_support,
     sees_level,
@@ -51,7 +52,7 @@ def level_height(y_k: np.ndarray) -> float | None:
     yc = y_k[y_k > MIN_DROP_M]
     if yc.size < MIN_RETURNS:
         return None
-    h0 = float(np.median(yc[yc > 0.9 * np.percentile(yc, 95)]))
+    h0 = farthest_layer(yc)
     near = yc[np.abs(yc - h0) < max(0.05, 0.05 * h0)]
     if near.size < MIN_RETURNS:
         return None

@@ -115,6 +115,13 @@ def grown(seed: np.ndarray, cand: np.ndarray) -> np.ndarray:
     return keep[lab]
 
 
+def farthest_layer(y: np.ndarray) -> float:
+    """The median [m] of the distances ``y`` (from the camera's height, away from it)
+    beyond 0.9 x their 95th percentile: the farthest horizontal layer (the floor, not a
+    table top; the ceiling, not a lamp)."""
+    return float(np.median(y[y > 0.9 * np.percentile(y, 95)]))
+
+
 def sees_level(y_k: np.ndarray, h: float) -> np.ndarray:
     """``[K] bool``: the returns at heights ``y_k`` [m] within max(3 cm, 2 %) of a
     horizontal plane's height ``h`` [m] (the returns that see it)."""
@@ -161,7 +168,7 @@ def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
     if cand.sum() < MIN_PIECE * cand.size:
         return None
     yc = y[cand]
-    h_net = float(np.median(yc[yc > 0.9 * np.percentile(yc, 95)]))
+    h_net = farthest_layer(yc)
     with np.errstate(invalid="ignore"):
         region = lit_px & (np.abs(y - h_net) < max(0.05, 0.05 * h_net))
     y_k = -(samples.points_m @ u.astype(np.float64))

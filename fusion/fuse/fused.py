@@ -241,8 +241,8 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     gray = gray01(inputs.rgb) if inputs.rgb is not None else None
     conf = smp.confidence
 
-    # 4. mmWave dense map (normalized convolution, then edge-aware); with a net, on the
-    # second core while steps 1-3 run
+    # 4. mmWave dense map (normalized convolution, then edge-aware), on the second core
+    # while steps 1-3 run
     mm_w = np.maximum(conf, 1e-3)
     mm_job = _worker().submit(_mmwave_map, smp, (h, w), mm_w, sig_mm, gray, rad, o["guide_eps"])
     # the edge-on panes' Hough transforms need the returns only: they run on the second

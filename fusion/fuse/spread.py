@@ -55,6 +55,15 @@ def _coarse_sums(coarse: tuple[int, int], f: int, sigma_c: float, uv, values, we
                  for a in (num, den))
 
 
+def _usable_sums(shape, uv, values, weights, sigma_px: float):
+    """``(f, (hc, wc), sigma_c, blur(w v), blur(w))`` on the coarse grid of
+    :func:`_coarse_grid`, from the samples with a finite value and a finite positive
+    weight."""
+    f, coarse, sc = _coarse_grid(shape, sigma_px)
+    ok = np.isfinite(values) & np.isfinite(weights) & (weights > 0)
+    return (f, coarse, sc, *_coarse_sums(coarse, f, sc, uv[ok], values[ok], weights[ok]))
+
+
 def normalized_blur(shape, uv, values, weights, sigma_px: float
                     ) -> tuple[np.ndarray, np.ndarray]:
     """Dense ``[H, W] float32`` weighted local mean of the samples (NaN where no weight
@@ -65,9 +74,7 @@ def normalized_blur(shape, uv, values, weights, sigma_px: float
     integer part of sigma / 2, 1 to 4) and resized back bilinearly: the Gaussian is
     then at least 2 coarse cells wide, so the coarse grid resolves it."""
     h, w = shape
-    f, (hc, wc), sc = _coarse_grid(shape, sigma_px)
-    ok = np.isfinite(values) & np.isfinite(weights) & (weights > 0)
-    num, den = _coarse_sums((hc, wc), f, sc, uv[ok], values[ok], weights[ok])
+    f, (hc, wc), sc, num, den = _usable_sums(shape, uv, values, weights, sigma_px)
     if f > 1:
         # coarse cell centres sit at (i + 1/2) f, cv2.resize's own convention
         num = cv2.resize(num, (wc * f, hc * f), interpolation=cv2.INTER_LINEAR)[:h, :w]
@@ -85,9 +92,7 @@ def normalized_blur_at(shape, uv, values, weights, sigma_px: float, at_uv: np.nd
     making the full-size map: the coarse sums are read bilinearly at those pixels'
     centres, as the resize to full size would. NaN where no weight reaches."""
     h, w = shape
-    f, (hc, wc), sc = _coarse_grid(shape, sigma_px)
-    ok = np.isfinite(values) & np.isfinite(weights) & (weights > 0)
-    num, den = _coarse_sums((hc, wc), f, sc, uv[ok], values[ok], weights[ok])
+    f, (hc, wc), sc, num, den = _usable_sums(shape, uv, values, weights, sigma_px)
     j = np.clip(np.floor(at_uv[:, 0]), 0, w - 1)
     i = np.clip(np.floor(at_uv[:, 1]), 0, h - 1)
     # pixel centre on the coarse grid (cell centres at (k + 1/2) f), clamped at the border
