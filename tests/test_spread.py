@@ -99,3 +99,33 @@ def test_blur_read_at_points_is_the_full_map_read_there():
         assert np.array_equal(np.isnan(ref), np.isnan(got)), sigma
         assert np.isnan(ref).any() or sigma > 5.0  # the empty right half shows for small sigma
         assert np.nanmax(np.abs(got - ref)) < 5e-6, sigma
+
+
+def test_mmwave_map_guided_by_depth_keeps_a_pillar_edge_on_a_dense_codebook():
+    """Step 4 of the fused fuser on a dense codebook (samples 5.6 px apart, Gaussian 2.8
+    px, the grid at least MM_GRID_FACTOR px per cell): a return is blurred over a beam
+    spacing, so the plain map is off by more than 0.5 m at 1 px from the step; guided by
+    the scene's log-depth every pixel 2 px or more from it keeps its own side's depth
+    within 5 cm, and a NaN guide (the dark) gives the plain map."""
+    from mmfusion.fuse.align import DepthSamples
+    from mmfusion.fuse.fused import _mmwave_map
+
+    h, w = 90, 160
+    x = np.arange(w)
+    depth = (np.where(x < 61, 2.0, 5.0) * np.ones((h, 1))).astype(np.float32)
+    vv, uu = np.mgrid[2.8:h:5.6, 2.8:w:5.6]
+    uv = np.stack([uu.ravel(), vv.ravel()], 1)
+    d = depth[uv[:, 1].astype(int), uv[:, 0].astype(int)].astype(np.float64)
+    k = d.size
+    smp = DepthSamples(uv, d, d, np.zeros((k, 3)), np.tile([0.0, 0.0, 1.0], (k, 1)), np.ones(k),
+                       np.full(k, 2.8), np.arange(k))
+    plain, _ = _mmwave_map(smp, (h, w), np.ones(k), 2.8, None, 6, 4e-3)
+    by_depth, conf = _mmwave_map(smp, (h, w), np.ones(k), 2.8, None, 6, 4e-3, np.log(depth), 0.1)
+    nan = np.full((h, w), np.nan, np.float32)
+    dark, _ = _mmwave_map(smp, (h, w), np.ones(k), 2.8, None, 6, 4e-3, nan, 0.1)
+    assert np.max(np.abs(plain - depth)[:, [59, 61]]) > 0.5
+    far = np.abs(x - 60.5) >= 2
+    assert np.max(np.abs(by_depth - depth)[:, far]) < 0.05
+    assert np.all((conf > 0) & (conf <= 1))
+    ref, _ = normalized_blur((h, w), uv, d, np.ones(k), 2.8, 2)
+    np.testing.assert_allclose(dark, ref, rtol=1e-5)

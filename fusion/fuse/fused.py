@@ -19,7 +19,10 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
    ``transparent_m``) x consistent (the local spread of the residual log ratios is small)
    x held-out (:func:`_held_out_weight`: which of the two predicts unseen samples better).
 4. Where RGB is unreliable, depth from mmWave: the samples spread by normalized
-   convolution at half a beam spacing and made edge-aware by the guided filter.
+   convolution at half a beam spacing (with ``mm_depth_guide``, where the image is lit,
+   guided by the aligned net's log-depth as the local scale is, so a return does not
+   spill across a depth edge the net sees) and made edge-aware by the guided filter.
+   The guided filters' guide is the colour image (``colour_guide``) or its luma.
 5. Panes (:mod:`mmfusion.fuse.planes`): confident seen-through returns (against the
    aligned net and, for a metric net, its own scale) grouped by range define a pane's
    plane (one specular point seen through main lobe and sidelobes; normal = the mean
@@ -121,6 +124,8 @@ FUSED_DEFAULTS: dict = {
     "dark_panes": True,
     "dark_veto_rel": 0.5,
     "depth_guide": True,
+    "mm_depth_guide": True,
+    "colour_guide": True,
     "depth_sigma_log": 0.1,
     "pane_holes": True,
     "floor_plane": True,
@@ -131,6 +136,11 @@ FUSED_DEFAULTS: dict = {
     "dark_walls": True,
 }
 """Options of the ``fused`` fuser (see the module docstring; docs/fusion.md)."""
+
+MM_GRID_FACTOR = 2
+"""The depth-guided mmWave map is splatted and blurred on a grid at least this many
+pixels per cell (its Gaussian is half a beam spacing, under 2 px per cell on a dense
+codebook: full resolution would cost four times the levels' work)."""
 
 
 @dataclass(frozen=True)
@@ -239,19 +249,21 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     sig_sc = max(2.0, o["scale_sigma_beams"] * spacing)
     rad = max(1, int(round(spacing)))
     gray = gray01(inputs.rgb) if inputs.rgb is not None else None
+    # the guided filters' guide: the colour image (two surfaces of one luma, a brown
+    # pillar before a grey wall, still differ in colour), or its luma
+    guide = gray
+    if gray is not None and o["colour_guide"]:
+        guide = np.asarray(inputs.rgb, np.float32) / np.float32(255.0)
     conf = smp.confidence
 
-    # 4. mmWave dense map (normalized convolution, then edge-aware), on the second core
-    # while steps 1-3 run
-    mm_w = np.maximum(conf, 1e-3)
-    mm_job = _worker().submit(_mmwave_map, smp, (h, w), mm_w, sig_mm, gray, rad, o["guide_eps"])
     # the edge-on panes' Hough transforms need the returns only: they run on the second
-    # core too, next (numpy, OpenCV and torch release the GIL)
+    # core (numpy, OpenCV and torch release the GIL) while steps 1-3 run
     lines = _worker().submit(edge_lines, smp, inputs.up) if edge_on else None
+    mm_w = np.maximum(conf, 1e-3)
     lit = rgb_lit(gray, rad) if gray is not None else np.ones((h, w), np.float32)
     empty = np.zeros((h, w), dtype=bool)
     if inputs.net_depth is None:
-        mm, mm_conf = mm_job.result()
+        mm, mm_conf = _mmwave_map(smp, (h, w), mm_w, sig_mm, guide, rad, o["guide_eps"])
         ok = np.isfinite(mm)
         fused = FusedDepth(mm.astype(np.float32), np.clip(mm_conf, 0, 1).astype(np.float32),
                            np.where(ok, SOURCE["mmwave"], SOURCE["none"]).astype(np.uint8))
@@ -269,6 +281,14 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     s, t = fit_robust(x, target(smp.depth_m, kind), wk, o["huber_rel"], o["near_weight"],
                       kind == "relative-disparity")
     aligned = to_depth(net * np.float32(s) + np.float32(t), kind)
+    # 4. mmWave dense map (normalized convolution guided by the aligned net's depth where
+    # the image is lit, then edge-aware), on the second core while steps 2-3 run
+    g_mm = None
+    if o["mm_depth_guide"]:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            g_mm = np.where(lit >= 0.5, np.log(aligned), np.nan).astype(np.float32)
+    mm_job = _worker().submit(_mmwave_map, smp, (h, w), mm_w, sig_mm, guide, rad, o["guide_eps"],
+                              g_mm, o["depth_sigma_log"])
     edges = _edges(gray, lit, (h, w))
     floor = None
     if o["floor_plane"] and inputs.camera is not None:  # step 6, on the second core
@@ -317,7 +337,7 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
         lmap, dens = normalized_blur((h, w), smp.uv, lk, w2, sig_sc)
     lmap = np.nan_to_num(lmap)
     if gray is not None:
-        lmap = guided(gray, lmap, rad, o["guide_eps"])
+        lmap = guided(guide, lmap, rad, o["guide_eps"])
     var, _ = normalized_blur((h, w), smp.uv, (lk - sample_image(lmap, smp.uv)) ** 2, w2, sig_sc)
     spread = np.sqrt(np.nan_to_num(var, nan=0.0))
     consistent = 1.0 - ramp(spread, 0.5 * o["inconsistent_log"], o["inconsistent_log"])
@@ -421,15 +441,26 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
 
 
 def _mmwave_map(smp: DepthSamples, shape: tuple[int, int], weights: np.ndarray, sigma_px: float,
-                gray: np.ndarray | None, radius_px: int, eps: float) -> tuple[np.ndarray, np.ndarray]:
-    """Step 4: ``(mm, mm_conf)``, the mmWave depth map [m] (the samples' normalized
-    convolution of std ``sigma_px``, then the guided filter on ``gray``) and its
-    confidence in [0, 1] (the spread sample confidence times the sample density), both
-    ``[H, W]``."""
-    mm, density = normalized_blur(shape, smp.uv, smp.depth_m, weights, sigma_px)
+                guide: np.ndarray | None, radius_px: int, eps: float, guide_log: np.ndarray | None = None,
+                sigma_log: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+    """Step 4: ``(mm, mm_conf)``, the mmWave depth map [m] and its confidence in [0, 1]
+    (the spread sample confidence times the sample density), both ``[H, W]``.
+
+    The map is the samples' normalized convolution of std ``sigma_px``; with
+    ``guide_log`` (``[H, W]`` log-depth, NaN where it says nothing) it does not mix
+    depths that differ by a few ``sigma_log`` there
+    (:func:`mmfusion.fuse.spread.guided_blur_by_depth`: a pillar's returns fill the
+    pillar, the wall's the wall, where the beams are wider than the gap between their
+    edges; on a grid at least :data:`MM_GRID_FACTOR` times coarser); then the guided
+    filter on ``guide`` (``[H, W]`` or ``[H, W, 3]``)."""
+    if guide_log is not None:
+        mm, density = guided_blur_by_depth(shape, smp.uv, smp.depth_m, weights, sigma_px, guide_log,
+                                           sigma_log, MM_GRID_FACTOR)
+    else:
+        mm, density = normalized_blur(shape, smp.uv, smp.depth_m, weights, sigma_px)
     mm_conf, _ = normalized_blur(shape, smp.uv, smp.confidence, np.ones_like(smp.confidence), sigma_px)
-    if gray is not None:
-        mm = guided(gray, mm, radius_px, eps)
+    if guide is not None:
+        mm = guided(guide, mm, radius_px, eps)
     return mm, np.nan_to_num(mm_conf) * np.clip(density, 0, 1)
 
 

@@ -5,18 +5,17 @@ normalized convolution (Knutsson & Westin 1993): blur(w v) / blur(w) with a Gaus
 (OpenCV ``GaussianBlur``), which fills the gaps between samples of any layout (grid,
 oversampled, DFT beams off the grid, missing beams) with a weighted local mean, and
 returns the local weight density beside it. :func:`guided` is the (fast) guided filter of
-He et al. 2013 with the image as guide (kornia ``guided_blur``), which makes a smooth
-map follow the image's edges.
+He et al. 2013 with the image (colour or luma) as guide
+(:mod:`mmfusion.fuse.guided_filter`), which makes a smooth map follow the image's edges.
 """
 
 from __future__ import annotations
 
 import cv2
-import kornia
 import numpy as np
-import torch
 
 from mmfusion.fuse.align import sample_image
+from mmfusion.fuse.guided_filter import fast_guided_filter
 
 TINY = 1e-12
 
@@ -39,10 +38,12 @@ def splat(shape: tuple[int, int], uv: np.ndarray, values: np.ndarray, weights: n
     return num, den
 
 
-def _coarse_grid(shape: tuple[int, int], sigma_px: float) -> tuple[int, tuple[int, int], float]:
+def _coarse_grid(shape: tuple[int, int], sigma_px: float, min_factor: int = 1
+                 ) -> tuple[int, tuple[int, int], float]:
     """``(f, (hc, wc), sigma_c)``: the coarsening factor (the integer part of sigma / 2,
-    1 to 4), the coarse grid's shape and the Gaussian's std on it [coarse cells]."""
-    f = int(np.clip(sigma_px // 2, 1, 4))
+    ``min_factor`` to 4), the coarse grid's shape and the Gaussian's std on it [coarse
+    cells]."""
+    f = int(np.clip(sigma_px // 2, min_factor, 4))
     return f, (-(-shape[0] // f), -(-shape[1] // f)), sigma_px / f
 
 
@@ -55,26 +56,27 @@ def _coarse_sums(coarse: tuple[int, int], f: int, sigma_c: float, uv, values, we
                  for a in (num, den))
 
 
-def _usable_sums(shape, uv, values, weights, sigma_px: float):
+def _usable_sums(shape, uv, values, weights, sigma_px: float, min_factor: int = 1):
     """``(f, (hc, wc), sigma_c, blur(w v), blur(w))`` on the coarse grid of
     :func:`_coarse_grid`, from the samples with a finite value and a finite positive
     weight."""
-    f, coarse, sc = _coarse_grid(shape, sigma_px)
+    f, coarse, sc = _coarse_grid(shape, sigma_px, min_factor)
     ok = np.isfinite(values) & np.isfinite(weights) & (weights > 0)
     return (f, coarse, sc, *_coarse_sums(coarse, f, sc, uv[ok], values[ok], weights[ok]))
 
 
-def normalized_blur(shape, uv, values, weights, sigma_px: float
+def normalized_blur(shape, uv, values, weights, sigma_px: float, min_factor: int = 1
                     ) -> tuple[np.ndarray, np.ndarray]:
     """Dense ``[H, W] float32`` weighted local mean of the samples (NaN where no weight
     reaches) and the blurred weight density ``[H, W] float32`` (Gaussian of std
     ``sigma_px`` [px]; 1 = one unit-weight sample per sigma^2 2 pi).
 
     For speed the sums are splatted and blurred on a grid ``f`` times coarser (f = the
-    integer part of sigma / 2, 1 to 4) and resized back bilinearly: the Gaussian is
-    then at least 2 coarse cells wide, so the coarse grid resolves it."""
+    integer part of sigma / 2, ``min_factor`` to 4) and resized back bilinearly: the
+    Gaussian is then at least 2 coarse cells wide (unless ``min_factor`` asks for more),
+    so the coarse grid resolves it."""
     h, w = shape
-    f, (hc, wc), sc, num, den = _usable_sums(shape, uv, values, weights, sigma_px)
+    f, (hc, wc), sc, num, den = _usable_sums(shape, uv, values, weights, sigma_px, min_factor)
     if f > 1:
         # coarse cell centres sit at (i + 1/2) f, cv2.resize's own convention
         num = cv2.resize(num, (wc * f, hc * f), interpolation=cv2.INTER_LINEAR)[:h, :w]
@@ -115,27 +117,23 @@ def normalized_blur_at(shape, uv, values, weights, sigma_px: float, at_uv: np.nd
 
 def guided(guide: np.ndarray, src: np.ndarray, radius_px: float, eps: float,
            subsample: int = 4) -> np.ndarray:
-    """``src`` ``[H, W]`` filtered by the guided filter with ``guide`` ``[H, W]`` (kornia
-    ``guided_blur``, box of side 2 radius + 1, regularisation ``eps`` in guide units^2,
-    the fast variant computing the coefficients at 1/``subsample`` resolution, separable
-    box filters). NaN in
-    ``src`` is left NaN."""
+    """``src`` ``[H, W]`` filtered by the guided filter with ``guide`` ``[H, W]`` or
+    ``[H, W, 3]`` (a colour guide: the local linear model on all three channels; box of
+    side 2 radius + 1, regularisation ``eps`` in guide units^2, the fast variant fitting
+    the coefficients at 1/``subsample`` resolution:
+    :func:`mmfusion.fuse.guided_filter.fast_guided_filter`, kornia's ``guided_blur``).
+    NaN in ``src`` is left NaN (filled by the median for the filter)."""
     bad = ~np.isfinite(src)
     fill = 0.0 if np.all(bad) else float(np.median(src[~bad])) if bad.any() else 0.0
-    s = torch.from_numpy(np.where(bad, fill, src).astype(np.float32))[None, None]
-    g = torch.from_numpy(np.ascontiguousarray(guide, dtype=np.float32))[None, None]
     k = 2 * max(1, int(round(radius_px))) + 1
     sub = max(1, min(subsample, k // 2))
-    with torch.no_grad():
-        out = kornia.filters.guided_blur(g, s, (k, k), float(eps), subsample=sub,
-                                         separable=True)
-    res = out[0, 0].numpy()
+    res = fast_guided_filter(guide, np.where(bad, fill, src), k, float(eps), sub)
     res[bad] = np.nan
     return res
 
 
 def guided_blur_by_depth(shape, uv, values, weights, sigma_px: float, guide_log: np.ndarray,
-                         sigma_log: float) -> tuple[np.ndarray, np.ndarray]:
+                         sigma_log: float, min_factor: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Normalized convolution that does not mix depths: a sample counts at a pixel with
     its spatial Gaussian weight (std ``sigma_px`` [px]) times
     exp(-(g_k - g(p))^2 / (2 ``sigma_log``^2)), g = the guide ``guide_log`` ``[H, W]`` (a
@@ -150,7 +148,7 @@ def guided_blur_by_depth(shape, uv, values, weights, sigma_px: float, guide_log:
     wall, where a plain blur averages across the edge. Pixels whose guide is not finite,
     or that no sample of their depth reaches, get the plain :func:`normalized_blur`.
     Returns the map and the weight density as :func:`normalized_blur` does."""
-    plain, dens = normalized_blur(shape, uv, values, weights, sigma_px)
+    plain, dens = normalized_blur(shape, uv, values, weights, sigma_px, min_factor)
     g = np.asarray(guide_log, np.float32)
     fin = np.isfinite(g)
     if not fin.any() or not sigma_log > 0:
@@ -167,7 +165,7 @@ def guided_blur_by_depth(shape, uv, values, weights, sigma_px: float, guide_log:
     hi = min(float(np.max(g[fin])), float(np.max(gk)) + 4.0 * sigma_log)
     fin &= (g >= lo) & (g <= hi)
     n = int(np.ceil(max(hi - lo, 0.0) / sigma_log)) + 2
-    f, (hc, wc), sc = _coarse_grid(shape, sigma_px)
+    f, (hc, wc), sc = _coarse_grid(shape, sigma_px, min_factor)
     tile = hc + 2  # one replicated row above and below each level, so remap does not bleed
     num = np.zeros((n * tile, wc), np.float32)
     den = np.zeros((n * tile, wc), np.float32)
