@@ -103,10 +103,12 @@ def test_blur_read_at_points_is_the_full_map_read_there():
 
 def test_mmwave_map_guided_by_depth_keeps_a_pillar_edge_on_a_dense_codebook():
     """Step 4 of the fused fuser on a dense codebook (samples 5.6 px apart, Gaussian 2.8
-    px, the grid at least MM_GRID_FACTOR px per cell): a return is blurred over a beam
+    px, at 1/BILATERAL_SCALE resolution): a return is blurred over a beam
     spacing, so the plain map is off by more than 0.5 m at 1 px from the step; guided by
-    the scene's log-depth every pixel 2 px or more from it keeps its own side's depth
-    within 5 cm, and a NaN guide (the dark) gives the plain map."""
+    the scene's log-depth every pixel 3 px or more from it (one half-resolution cell
+    beyond the one that holds the step) keeps its own side's depth within 5 cm, and a
+    NaN guide (the dark) gives the plain spread (within 0.3 m of the full-resolution
+    one, smeared as much across the step)."""
     from mmfusion.fuse.align import DepthSamples
     from mmfusion.fuse.fused import _mmwave_map
 
@@ -124,8 +126,8 @@ def test_mmwave_map_guided_by_depth_keeps_a_pillar_edge_on_a_dense_codebook():
     nan = np.full((h, w), np.nan, np.float32)
     dark, _ = _mmwave_map(smp, (h, w), np.ones(k), 2.8, None, 6, 4e-3, nan, 0.1)
     assert np.max(np.abs(plain - depth)[:, [59, 61]]) > 0.5
-    far = np.abs(x - 60.5) >= 2
+    far = np.abs(x - 60.5) >= 3
     assert np.max(np.abs(by_depth - depth)[:, far]) < 0.05
     assert np.all((conf > 0) & (conf <= 1))
-    ref, _ = normalized_blur((h, w), uv, d, np.ones(k), 2.8, 2)
-    np.testing.assert_allclose(dark, ref, rtol=1e-5)
+    assert np.max(np.abs(dark - plain)) < 0.3
+    assert np.max(np.abs(dark - depth)[:, [59, 61]]) > 0.5

@@ -101,7 +101,13 @@ from mmfusion.fuse.planes import (
     returns_coplanar,
 )
 from mmfusion.fuse.scale_fit import check_kind, fit_ls, fit_robust, target, to_depth
-from mmfusion.fuse.spread import gray01, guided, guided_blur_by_depth, normalized_blur, normalized_blur_at
+from mmfusion.fuse.spread import (
+    coarse_guided_blur_by_depth,
+    gray01,
+    guided,
+    normalized_blur,
+    normalized_blur_at,
+)
 from mmfusion.fusion_types import SOURCE_NAMES, FusedDepth
 
 SOURCE = {name: code for code, name in enumerate(SOURCE_NAMES)}
@@ -137,10 +143,15 @@ FUSED_DEFAULTS: dict = {
 }
 """Options of the ``fused`` fuser (see the module docstring; docs/fusion.md)."""
 
-MM_GRID_FACTOR = 2
-"""The depth-guided mmWave map is splatted and blurred on a grid at least this many
-pixels per cell (its Gaussian is half a beam spacing, under 2 px per cell on a dense
-codebook: full resolution would cost four times the levels' work)."""
+BILATERAL_SCALE = 2
+"""The depth-guided spreads (the local scale of step 2, the mmWave map of step 4 and
+its confidence) are computed on a grid this many times coarser than the image
+(:func:`mmfusion.fuse.spread.coarse_guided_blur_by_depth`) and resized back
+bilinearly; the guided filters after them run at full resolution. The mmWave map's
+Gaussian is half a beam spacing, 2.8 px on a 64x64 codebook's 640x360 frame: at full
+resolution the bilateral grid's levels cost 2.5 times as much, for the same maps (the
+cached default, held-out and extra benches' means 0.02764 / 0.10289 / 0.22075 at full
+resolution, 0.02763 / 0.10287 / 0.22071 at half)."""
 
 
 @dataclass(frozen=True)
@@ -332,7 +343,8 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     if o["depth_guide"]:
         with np.errstate(divide="ignore", invalid="ignore"):
             g_log = np.log(aligned).astype(np.float32)
-        lmap, dens = guided_blur_by_depth((h, w), smp.uv, lk, w2, sig_sc, g_log, o["depth_sigma_log"])
+        lmap, dens = coarse_guided_blur_by_depth((h, w), smp.uv, lk, w2, sig_sc, g_log, o["depth_sigma_log"],
+                                                 BILATERAL_SCALE)
     else:
         lmap, dens = normalized_blur((h, w), smp.uv, lk, w2, sig_sc)
     lmap = np.nan_to_num(lmap)
@@ -451,14 +463,15 @@ def _mmwave_map(smp: DepthSamples, shape: tuple[int, int], weights: np.ndarray, 
     depths that differ by a few ``sigma_log`` there
     (:func:`mmfusion.fuse.spread.guided_blur_by_depth`: a pillar's returns fill the
     pillar, the wall's the wall, where the beams are wider than the gap between their
-    edges; on a grid at least :data:`MM_GRID_FACTOR` times coarser); then the guided
-    filter on ``guide`` (``[H, W]`` or ``[H, W, 3]``)."""
+    edges; on a grid :data:`BILATERAL_SCALE` times coarser); then the guided filter on
+    ``guide`` (``[H, W]`` or ``[H, W, 3]``)."""
     if guide_log is not None:
-        mm, density = guided_blur_by_depth(shape, smp.uv, smp.depth_m, weights, sigma_px, guide_log,
-                                           sigma_log, MM_GRID_FACTOR)
+        mm, density = coarse_guided_blur_by_depth(shape, smp.uv, smp.depth_m, weights, sigma_px, guide_log,
+                                                  sigma_log, BILATERAL_SCALE)
     else:
         mm, density = normalized_blur(shape, smp.uv, smp.depth_m, weights, sigma_px)
-    mm_conf, _ = normalized_blur(shape, smp.uv, smp.confidence, np.ones_like(smp.confidence), sigma_px)
+    mm_conf, _ = normalized_blur(shape, smp.uv, smp.confidence, np.ones_like(smp.confidence), sigma_px,
+                                 BILATERAL_SCALE)
     if guide is not None:
         mm = guided(guide, mm, radius_px, eps)
     return mm, np.nan_to_num(mm_conf) * np.clip(density, 0, 1)

@@ -195,3 +195,16 @@ def guided_blur_by_depth(shape, uv, values, weights, sigma_px: float, guide_log:
     with np.errstate(divide="ignore", invalid="ignore"):
         out = np.where(reach, nn / dd, plain)
     return out.astype(np.float32), np.where(reach, dd / peak, dens).astype(np.float32)
+
+
+def coarse_guided_blur_by_depth(shape, uv, values, weights, sigma_px: float, guide_log: np.ndarray,
+                                sigma_log: float, scale: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`guided_blur_by_depth` on a grid ``scale`` times coarser than ``shape`` (the
+    guide read at the nearest pixel, the samples and ``sigma_px`` scaled), the map and
+    density resized back bilinearly: the same spread at 1/``scale``^2 of the per-pixel
+    work, its depth edges placed within ``scale`` px."""
+    h, w = shape
+    hs, ws = -(-h // scale), -(-w // scale)
+    g = cv2.resize(np.asarray(guide_log, np.float32), (ws, hs), interpolation=cv2.INTER_NEAREST)
+    out = guided_blur_by_depth((hs, ws), uv / scale, values, weights, sigma_px / scale, g, sigma_log)
+    return tuple(cv2.resize(a, (ws * scale, hs * scale), interpolation=cv2.INTER_LINEAR)[:h, :w] for a in out)
