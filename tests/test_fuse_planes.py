@@ -370,3 +370,48 @@ def test_hull_from_row_ends_is_the_hull_of_every_pixel():
         ref = np.zeros(m.shape, np.uint8)
         cv2.fillConvexPoly(ref, cv2.convexHull(cv2.findNonZero(m.astype(np.uint8))), 1)
         assert np.array_equal(_hull(m), ref)
+
+
+def test_a_lamp_seen_alone_through_a_dark_pane_is_the_pane():
+    """Lights off, the dark glass wall z = 2.7 m of the test above, with a lamp beyond it
+    lit in the image (16x28 px; its lit region, grown by the luma box, about 2.4 % of the
+    frame) where the net, with no context around it, reads 2.0 m. Counted as lit, the
+    net alone decides there and the lamp is a hole in the pane (0.2 m off the glass);
+    with ``lit_context`` = 5 % the island counts as dark, the net only vetoes what is
+    clearly nearer, and most of it is the pane, within 5 cm of the glass."""
+    z = 2.7
+    depth, oid = _scene()
+    glass = depth > z
+    smp, _ = _samples(depth)
+    on_glass = glass[smp.uv[:, 1].astype(int), smp.uv[:, 0].astype(int)]
+    head_on = on_glass & (smp.directions[:, 2] > np.cos(np.deg2rad(4.0)))
+    smp2 = align_ranges(np.where(on_glass, z, smp.range_m), smp.directions, np.zeros(3), CAM,
+                        np.where(head_on, 0.95, 0.6))
+    rgb = _rgb(oid, lit=False)
+    lamp = np.zeros((H, W), bool)
+    lamp[20:36, 150:178] = True
+    rgb[lamp] = 230
+    net = depth.copy()
+    net[lamp] = 2.0
+    inp = _inputs(net, rgb, smp2)
+    without = fuse_depth(inp, {"lit_context": 0.0})
+    with_ctx = fuse_depth(inp, {"lit_context": 0.05})
+    assert with_ctx.lit[lamp].min() >= 0.5  # the lamp is lit
+    assert not without.plane[lamp].any()
+    assert np.median(np.abs(without.fused.depth[lamp] - z)) > 0.15
+    assert np.mean(with_ctx.plane[lamp]) > 0.6
+    assert np.median(np.abs(with_ctx.fused.depth[lamp] - z)) < 0.05
+
+
+def test_lit_islands_below_the_context_share_count_as_dark():
+    """A 10x10 lit square (1 % of a 100x100 frame) and a 40x40 one: with a share of 5 %
+    the small one is zeroed and the large one kept as it was; with 0.5 % both stay."""
+    from mmfusion.fuse.masks import lit_with_context
+
+    lit = np.zeros((100, 100), np.float32)
+    lit[5:15, 5:15] = 0.8
+    lit[50:90, 50:90] = 1.0
+    out = lit_with_context(lit, 0.05)
+    assert not out[5:15, 5:15].any()
+    np.testing.assert_array_equal(out[50:90, 50:90], 1.0)
+    np.testing.assert_array_equal(lit_with_context(lit, 0.005), lit)

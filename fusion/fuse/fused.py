@@ -33,7 +33,8 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
    by image edges (and, with ``pane_holes``, the pieces of it inside
    that region's convex hull that furniture cut off). The beam aimed along the normal
    must report the pane's range (head-on). In the dark (no image to tell what lies
-   behind a return) any confident return may seed a pane; it is kept when mmWave itself
+   behind a return; a lit island under ``lit_context`` of the image, a lamp seen alone,
+   counts as dark) any confident return may seed a pane; it is kept when mmWave itself
    sees beyond the plane on most of the region or (``dark_coplanar``) its returns there
    lie on no one plane, as an opaque wall's would, and the net only vetoes where its
    aligned depth is clearly nearer than the plane.
@@ -89,7 +90,7 @@ from mmfusion.fuse.dark_levels import dark_levels
 from mmfusion.fuse.dark_walls import dark_walls
 from mmfusion.fuse.edge_on import edge_lines, edge_on_panes, may_occlude, pane_rectangle
 from mmfusion.fuse.floor import floor_plane
-from mmfusion.fuse.masks import ramp, rgb_lit
+from mmfusion.fuse.masks import LIT_CONTEXT, lit_with_context, ramp, rgb_lit
 from mmfusion.fuse.planes import (
     behind_plane,
     grow_pane,
@@ -140,6 +141,7 @@ FUSED_DEFAULTS: dict = {
     "edge_on_panes": True,
     "dark_levels": True,
     "dark_walls": True,
+    "lit_context": LIT_CONTEXT,
 }
 """Options of the ``fused`` fuser (see the module docstring; docs/fusion.md)."""
 
@@ -383,11 +385,13 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     # mmWave itself sees beyond the plane), and the net only vetoes a pane it clearly
     # sees in front of (aligned depth < (1 - dark_veto_rel) x the plane's)
     dark_seed = np.zeros(smp.k, dtype=bool)
+    # the net says what lies behind a pane only where a lit region gives it context
+    lit_p = lit_with_context(lit, o["lit_context"]) if o["lit_context"] > 0 else lit
     if o["dark_panes"]:
         dark_seed = okk & (conf >= o["seed_confidence"]) & (sample_image(lit, smp.uv) < 0.5)
         pane_seed = pane_seed | dark_seed
         veto = aligned / np.float32(1.0 - o["dark_veto_rel"])
-        net_far_ref = np.where(lit < 0.5, veto, net_far_ref).astype(np.float32)
+        net_far_ref = np.where(lit_p < 0.5, veto, net_far_ref).astype(np.float32)
     known: list[tuple[np.ndarray, float]] = []  # the planes of the panes found head-on
     if o["planes"] and inputs.camera is not None and np.any(pane_seed):
         rays = _pixel_rays(inputs.camera)
@@ -397,7 +401,7 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
             if not (is_upright(pane, inputs.up) and is_specular(pane, smp) and is_head_on(pane, smp)):
                 continue
             mask, dp = grow_pane(pane, smp, rays, net_far_ref, mm, edges(), o["plane_rel_tol"],
-                                 o["pane_holes"], beam_r, lit)
+                                 o["pane_holes"], beam_r, lit_p)
             if np.mean(dark_seed[pane.seeds]) > 0.5 and not _dark_pane(pane, mask, dp, mm, smp, o):
                 continue
             _claim(plane, plane_depth, plane_conf, mask, dp, pane.confidence)
@@ -412,12 +416,12 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
             if box is None:
                 continue
             mm_ref = mm
-            if np.any(lit[box] < 0.5):  # the returns beside the rectangle take no part
+            if np.any(lit_p[box] < 0.5):  # the returns beside the rectangle take no part
                 keep = may_occlude(smp, pane, inputs.up)
                 mm_ref, _ = normalized_blur((h, w), smp.uv, smp.depth_m, mm_w * keep, sig_mm)
             mask = np.zeros((h, w), dtype=bool)
             mask[box] = behind_plane(dp[box], net_far_ref[box], mm_ref[box], o["plane_rel_tol"],
-                                     o["leak_beams"] * beam_r, lit[box])
+                                     o["leak_beams"] * beam_r, lit_p[box])
             _claim(plane, plane_depth, plane_conf, mask, dp, pane.confidence)
 
     # 6. the floor: a horizontal plane at the height mmWave's floor returns give

@@ -49,3 +49,19 @@ def rgb_lit(gray: np.ndarray, radius_px: int, luma=DARK_LUMA, snr=DARK_SNR) -> n
     net, 0 where it is dark or noisy."""
     mean, s = local_snr(gray, radius_px)
     return ramp(mean, *luma) * ramp(s, *snr)
+
+
+LIT_CONTEXT = 0.01
+"""Smallest lit region [share of the image's pixels] whose net depth says what lies
+behind a pane: a lamp or a screen seen alone in a dark frame gives the net no context
+(at the net's 160x90 input, 0.5 % of the image is about 8x8 of its pixels)."""
+
+
+def lit_with_context(lit: np.ndarray, min_share: float = LIT_CONTEXT) -> np.ndarray:
+    """``[H, W] float32``: ``lit`` (in [0, 1]) where its lit pixels (>= 0.5) form a
+    connected region (8-connected) of at least ``min_share`` of the image, 0 elsewhere:
+    the small lit islands of a dark frame count as dark."""
+    n, lab, stats, _ = cv2.connectedComponentsWithStats((lit >= 0.5).astype(np.uint8), connectivity=8)
+    big = stats[:, cv2.CC_STAT_AREA] >= min_share * lit.size
+    big[0] = False
+    return np.where(big[lab], lit, 0.0).astype(np.float32)
