@@ -112,8 +112,9 @@ def test_no_floor_without_up_or_in_the_dark():
 def test_fused_floor_fixes_the_near_floor_returns():
     """A net with a drifting scale and mmWave floor returns half too near: with the floor
     plane the fused floor's AbsRel is under 2 % and it is marked ``plane``; without it
-    (``floor_plane`` off) the same inputs give over 3.5 % (the local scale follows the
-    near returns)."""
+    (``floor_plane`` off) the same inputs give more, over 3.5 % when the returns that
+    match a nearer surface in their main lobe count in the local scale too
+    (``lobe_beams`` off: the local scale follows the near returns)."""
     depth, oid = _scene()
     smp, _ = _contaminated(depth, oid)
     net = 0.8 * depth * _drift() + 0.3
@@ -122,10 +123,15 @@ def test_fused_floor_fixes_the_near_floor_returns():
     floor = _floor_pixels(oid)
     det = fuse_depth(inp)
     off = fuse_depth(inp, {"floor_plane": False})
-    err = np.mean(np.abs(det.fused.depth[floor] - depth[floor]) / depth[floor])
-    err_off = np.mean(np.abs(off.fused.depth[floor] - depth[floor]) / depth[floor])
+    bare = fuse_depth(inp, {"floor_plane": False, "lobe_beams": 0.0})
+
+    def err_of(d):
+        return np.mean(np.abs(d.fused.depth[floor] - depth[floor]) / depth[floor])
+
+    err = err_of(det)
     assert err < 0.02, err
-    assert err_off > 0.035, err_off
+    assert err_of(off) > err
+    assert err_of(bare) > 0.035, err_of(bare)
     assert np.mean(det.fused.source[floor] == SOURCE["plane"]) > 0.8
     # no up: no floor, the same map as with the option off
     no_up = fuse_depth(dataclasses.replace(inp, up=None))

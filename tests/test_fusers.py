@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
@@ -84,6 +85,54 @@ def test_fused_fixes_drift_lit():
     assert fz < 0.03 and fz < 0.5 * ls, (fz, ls)
     assert np.mean(det.fused.source == SOURCE["rgb"]) > 0.9
     assert np.all((det.fused.confidence >= 0) & (det.fused.confidence <= 1))
+
+
+def _caught_by_the_box():
+    """The test room's beams aimed at the wall within 7 px (under 2 footprint radii of 4
+    px) of the box report the box's 3 m: its edge in their main lobe is nearer and
+    stronger. Returns (depth, oid, samples, caught [K] bool)."""
+    depth, oid = _scene()
+    smp, dirs = _samples(depth)
+    box = oid == 2
+    u = smp.uv.astype(int)
+    near = cv2.dilate(box.astype(np.uint8), np.ones((15, 15), np.uint8)) > 0
+    caught = near[u[:, 1], u[:, 0]] & ~box[u[:, 1], u[:, 0]] & (depth[u[:, 1], u[:, 0]] > 5)
+    rho = np.where(caught, 3.0 / dirs[:, 2], smp.range_m)
+    return depth, oid, align_ranges(rho, dirs, np.zeros(3), CAM, np.full(rho.size, 0.9)), caught
+
+
+def test_main_lobe_catches_are_found():
+    """Of the returns of the wall's beams that caught the box, at least 80 % are found
+    (nearer than the net at their centre, on the nearest surface within 2 footprint
+    radii); none of the box's own or of the beams over 3 footprint radii from it is."""
+    from mmfusion.fuse.fused import _lobe_catches
+
+    depth, oid, smp, caught = _caught_by_the_box()
+    assert caught.sum() >= 20
+    net = 0.6 * depth * _drift() + 0.4
+    det = fuse_depth(_inputs(net, _rgb(oid), smp))
+    with np.errstate(divide="ignore"):
+        lk = np.log(smp.depth_m / det.aligned[smp.uv[:, 1].astype(int), smp.uv[:, 0].astype(int)])
+    found = _lobe_catches(det.aligned, smp, lk, 2 * 4.0, 0.1)
+    assert np.mean(found[caught]) >= 0.8
+    far = ~(cv2.dilate((oid == 2).astype(np.uint8), np.ones((25, 25), np.uint8)) > 0)
+    u = smp.uv.astype(int)
+    assert not found[(oid == 2)[u[:, 1], u[:, 0]] | far[u[:, 1], u[:, 0]]].any()
+
+
+def test_main_lobe_catches_do_not_pull_the_local_scale():
+    """With those catches left out of the local scale (``lobe_beams`` = 2) the fused map
+    on the wall within 7 px of the box is off by under half what it is with them in
+    (median relative error), and the locally scaled net there within 1 %."""
+    depth, oid, smp, _ = _caught_by_the_box()
+    net = 0.6 * depth * _drift() + 0.4
+    inp = _inputs(net, _rgb(oid), smp)
+    ring = (cv2.dilate((oid == 2).astype(np.uint8), np.ones((15, 15), np.uint8)) > 0) & (depth > 5)
+    on, off = fuse_depth(inp, {"lobe_beams": 2.0}), fuse_depth(inp, {"lobe_beams": 0.0})
+    err_on = np.median(np.abs(on.fused.depth - depth)[ring] / depth[ring])
+    err_off = np.median(np.abs(off.fused.depth - depth)[ring] / depth[ring])
+    assert err_on < 0.5 * err_off
+    assert np.median(np.abs(on.rgb_depth - depth)[ring] / depth[ring]) < 0.01
 
 
 def test_fused_dark_falls_back_to_mmwave():

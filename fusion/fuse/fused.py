@@ -7,7 +7,8 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
    own domain (:func:`mmfusion.fuse.scale_fit.fit_robust`) gives the aligned depth A.
    Samples whose beam footprint straddles a depth edge of N are down-weighted (the
    footprint mixes surfaces there).
-2. Local scale: the per-sample log ratios l_k = log(d_k / A(u_k)) are spread by
+2. Local scale: the per-sample log ratios l_k = log(d_k / A(u_k)) (less the returns a
+   nearer surface sent through the beam's main lobe, ``lobe_beams``) are spread by
    normalized convolution (a Gaussian of a few beam spacings), re-weighted once by their
    residual (Cauchy weights), and made edge-aware with the guided filter on the image:
    the map L; the RGB depth is A exp(L). With ``depth_guide`` the spreading is also
@@ -142,6 +143,7 @@ FUSED_DEFAULTS: dict = {
     "dark_levels": True,
     "dark_walls": True,
     "lit_context": LIT_CONTEXT,
+    "lobe_beams": 2.0,
 }
 """Options of the ``fused`` fuser (see the module docstring; docs/fusion.md)."""
 
@@ -321,6 +323,12 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     okk = np.isfinite(lk)
     lk = np.where(okk, lk, 0.0)
     wk = np.where(okk, wk, 0.0)
+    if o["lobe_beams"] > 0:
+        # a return nearer than the net at the beam's centre that matches the nearest
+        # surface the net sees within the main lobe is that surface's (a desk's edge
+        # caught by a beam aimed at the wall above it): no part in the local scale
+        caught = _lobe_catches(aligned, smp, lk, beam_r * o["lobe_beams"], o["transparent_rel"])
+        wk = np.where(caught, 0.0, wk)
     # the nearest aligned net depth around the beam: a beam returns from the nearest
     # surface it covers, and a strong one leaks in through the beam's skirt from a few
     # footprints away, so only a return nearer than everything within ``leak_beams``
@@ -454,6 +462,20 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     source = np.where(np.isfinite(depth), source, SOURCE["none"]).astype(np.uint8)
     return FusedDetail(FusedDepth(depth, confidence, source), aligned, rgb_depth, mm, w_rgb,
                        lit, transparent, consistent.astype(np.float32), plane, (s, t))
+
+
+def _lobe_catches(aligned: np.ndarray, smp: DepthSamples, lk: np.ndarray, radius_px: float,
+                  rel: float) -> np.ndarray:
+    """``[K] bool``: the returns whose log ratio ``lk`` to the aligned net depth
+    ``aligned`` ``[H, W]`` [m] at their centre is below -1.5 ``rel`` (nearer than the net
+    there, by the first seen-through test's margin) and whose depth is within ``rel``
+    (in log) of the nearest aligned depth within ``radius_px`` of the centre: a nearer
+    surface caught by the beam's main lobe."""
+    k = 2 * max(1, int(round(radius_px))) + 1
+    a_min = cv2.erode(np.where(np.isfinite(aligned), aligned, np.inf).astype(np.float32),
+                      np.ones((k, k), np.uint8))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return (lk < -1.5 * rel) & (np.abs(np.log(smp.depth_m / sample_image(a_min, smp.uv))) < rel)
 
 
 def _mmwave_map(smp: DepthSamples, shape: tuple[int, int], weights: np.ndarray, sigma_px: float,
