@@ -5,7 +5,7 @@ and the floor at the height mmWave's floor returns give (algorithm:
 
 from __future__ import annotations
 
-from mmfusion.fuse.fused import FUSED_DEFAULTS, fuse_depth
+from mmfusion.fuse.fused import FUSED_DEFAULTS, ZERO_TURNS_OFF, fuse_depth
 from mmfusion.fusion_types import FusedDepth, FusionInputs
 from mmfusion.hookspecs import hookimpl
 from mmfusion.plugin_api import Fuser, InputError
@@ -22,7 +22,11 @@ class FusedFuser(Fuser):
     def __init__(self, **options):
         super().__init__(**options)
         for key, val in self.options.items():
-            if not isinstance(val, bool) and val <= 0:
+            if isinstance(val, bool):
+                continue
+            if key in ZERO_TURNS_OFF and val < 0:
+                raise InputError(f"fuser.{key}", f"must be >= 0 (0 turns it off), got {val!r}")
+            if key not in ZERO_TURNS_OFF and val <= 0:
                 raise InputError(f"fuser.{key}", f"must be > 0, got {val!r}")
 
     def fuse(self, inputs: FusionInputs) -> FusedDepth:

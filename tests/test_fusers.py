@@ -214,3 +214,20 @@ def test_bad_shapes():
         fuse_depth(_inputs(np.ones((10, 10)), _rgb(oid), smp))
     with pytest.raises(InputError, match="depth_net.kind"):
         global_ls(_inputs(depth, _rgb(oid), smp, "inverse"))
+
+
+def test_fused_options_zero_turns_off_only_where_documented():
+    """Through the plugin registry: ``lobe_beams`` and ``lit_context`` accept 0 (off) and
+    refuse a negative value; every other numeric option still refuses 0, each with an
+    error naming the field."""
+    from mmfusion.errors import InputError as Err
+    from mmfusion.registry import Registry
+
+    registry = Registry()
+    off = registry.create("fuser", "fused", {"lobe_beams": 0.0, "lit_context": 0.0})
+    assert off.options["lobe_beams"] == 0 and off.options["lit_context"] == 0
+    for key in ("lobe_beams", "lit_context"):
+        with pytest.raises(Err, match=f"fuser.{key}"):
+            registry.create("fuser", "fused", {key: -1.0})
+    with pytest.raises(Err, match="fuser.huber_rel"):
+        registry.create("fuser", "fused", {"huber_rel": 0.0})

@@ -147,6 +147,9 @@ FUSED_DEFAULTS: dict = {
 }
 """Options of the ``fused`` fuser (see the module docstring; docs/fusion.md)."""
 
+ZERO_TURNS_OFF = frozenset({"lit_context", "lobe_beams"})
+"""The numeric options of :data:`FUSED_DEFAULTS` that 0 turns off (the others must be > 0)."""
+
 BILATERAL_SCALE = 2
 """The depth-guided spreads (the local scale of step 2, the mmWave map of step 4 and
 its confidence) are computed on a grid this many times coarser than the image
