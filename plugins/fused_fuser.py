@@ -5,7 +5,7 @@ and the floor at the height mmWave's floor returns give (algorithm:
 
 from __future__ import annotations
 
-from mmfusion.fuse.fused import FUSED_DEFAULTS, ZERO_TURNS_OFF, fuse_depth
+from mmfusion.fuse.fused import FUSED_DEFAULTS, FUSED_HELP, ZERO_TURNS_OFF, fuse_depth
 from mmfusion.fusion_types import FusedDepth, FusionInputs
 from mmfusion.hookspecs import hookimpl
 from mmfusion.plugin_api import Fuser, InputError
@@ -18,6 +18,7 @@ class FusedFuser(Fuser):
     needs_rgb = True
     description = "RGB net aligned to mmWave (robust + local scale), mmWave/pane where RGB fails"
     defaults: dict = dict(FUSED_DEFAULTS)
+    option_help = FUSED_HELP
 
     def __init__(self, **options):
         super().__init__(**options)

@@ -231,3 +231,12 @@ def test_fused_options_zero_turns_off_only_where_documented():
             registry.create("fuser", "fused", {key: -1.0})
     with pytest.raises(Err, match="fuser.huber_rel"):
         registry.create("fuser", "fused", {"huber_rel": 0.0})
+
+
+def test_every_fused_option_has_a_help_line():
+    """``mmfusion plugins`` shows a help line for each option of the fused fuser: every
+    default has one and no help line names an option that does not exist."""
+    from mmfusion.fuse.fused import FUSED_DEFAULTS, FUSED_HELP
+
+    assert set(FUSED_HELP) == set(FUSED_DEFAULTS)
+    assert all(line.strip() for line in FUSED_HELP.values())

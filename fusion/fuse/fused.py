@@ -147,6 +147,39 @@ FUSED_DEFAULTS: dict = {
 }
 """Options of the ``fused`` fuser (see the module docstring; docs/fusion.md)."""
 
+FUSED_HELP: dict[str, str] = {
+    "huber_rel": "step 1: Huber threshold of the global fit, relative residual",
+    "near_weight": "step 1: weight of a return nearer than the aligned net (a net sees through glass)",
+    "scale_sigma_beams": "step 2: Gaussian of the local scale's spread [beam spacings]",
+    "mmwave_sigma_beams": "step 4: Gaussian of the mmWave map's spread [beam spacings]",
+    "transparent_rel": "step 3: a return is seen through when nearer than the net by this share",
+    "transparent_m": "step 3: ... and by at least this much [m]",
+    "leak_beams": "steps 3, 5: a strong return leaks this many footprint radii through the beam's skirt",
+    "inconsistent_log": "step 3: local spread of the log ratios above which RGB is not trusted",
+    "seed_confidence": "step 3: least return confidence to count as seen through",
+    "plane_rel_tol": "steps 5, 6: a sensor sees beyond a plane when farther by this share",
+    "pane_confidence": "step 5: least confidence of a pane's seed returns",
+    "guide_eps": "steps 2, 4: regularisation of the guided filters [guide units^2]",
+    "planes": "step 5: panes from head-on specular returns",
+    "cross_check": "step 3: held-out check of RGB against mmWave",
+    "dark_panes": "step 5: every confident dark return may seed a pane",
+    "dark_veto_rel": "step 5: in the dark the net vetoes a pane where nearer than (1 - this) x its plane",
+    "depth_guide": "step 2: local scale spread guided by the aligned net's log-depth",
+    "depth_sigma_log": "steps 2, 4: log-depth std of the depth-guided spreads",
+    "pane_holes": "step 5: pieces of a pane cut off by furniture inside its hull join it",
+    "floor_plane": "step 6: the floor at the height of mmWave's floor returns",
+    "floor_grow": "step 6: the floor grown up to the image's edges",
+    "dark_coplanar": "step 5: a dark pane kept when its returns lie on no one plane",
+    "edge_on_panes": "step 5b: panes seen edge-on, from their foot and top lines of returns",
+    "dark_levels": "step 6b: floor and ceiling in the dark from mmWave alone",
+    "dark_walls": "step 6c: walls in the dark from mmWave alone, when no pane is found",
+    "mm_depth_guide": "step 4: mmWave map spread guided by the aligned net's log-depth where lit",
+    "colour_guide": "steps 2, 4: the guided filters follow the colour image (else its luma)",
+    "lit_context": "step 5: lit regions under this share of the image count as dark (0: off)",
+    "lobe_beams": "step 2: a nearer surface's returns within this many footprint radii leave it (0: off)",
+}
+"""One line per option of :data:`FUSED_DEFAULTS` (``mmfusion plugins``)."""
+
 ZERO_TURNS_OFF = frozenset({"lit_context", "lobe_beams"})
 """The numeric options of :data:`FUSED_DEFAULTS` that 0 turns off (the others must be > 0)."""
 
