@@ -54,7 +54,7 @@ def rgb_lit(gray: np.ndarray, radius_px: int, luma=DARK_LUMA, snr=DARK_SNR) -> n
 LIT_CONTEXT = 0.01
 """Smallest lit region [share of the image's pixels] whose net depth says what lies
 behind a pane: a lamp or a screen seen alone in a dark frame gives the net no context
-(at the net's 160x90 input, 0.5 % of the image is about 8x8 of its pixels)."""
+(at the net's 160x90 input, 1 % of the image is 144 of its pixels, 12x12)."""
 
 
 def lit_with_context(lit: np.ndarray, min_share: float = LIT_CONTEXT) -> np.ndarray:

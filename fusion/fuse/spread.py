@@ -133,7 +133,7 @@ def guided(guide: np.ndarray, src: np.ndarray, radius_px: float, eps: float,
 
 
 def guided_blur_by_depth(shape, uv, values, weights, sigma_px: float, guide_log: np.ndarray,
-                         sigma_log: float, min_factor: int = 1) -> tuple[np.ndarray, np.ndarray]:
+                         sigma_log: float) -> tuple[np.ndarray, np.ndarray]:
     """Normalized convolution that does not mix depths: a sample counts at a pixel with
     its spatial Gaussian weight (std ``sigma_px`` [px]) times
     exp(-(g_k - g(p))^2 / (2 ``sigma_log``^2)), g = the guide ``guide_log`` ``[H, W]`` (a
@@ -148,7 +148,7 @@ def guided_blur_by_depth(shape, uv, values, weights, sigma_px: float, guide_log:
     wall, where a plain blur averages across the edge. Pixels whose guide is not finite,
     or that no sample of their depth reaches, get the plain :func:`normalized_blur`.
     Returns the map and the weight density as :func:`normalized_blur` does."""
-    plain, dens = normalized_blur(shape, uv, values, weights, sigma_px, min_factor)
+    plain, dens = normalized_blur(shape, uv, values, weights, sigma_px)
     g = np.asarray(guide_log, np.float32)
     fin = np.isfinite(g)
     if not fin.any() or not sigma_log > 0:
@@ -165,7 +165,7 @@ def guided_blur_by_depth(shape, uv, values, weights, sigma_px: float, guide_log:
     hi = min(float(np.max(g[fin])), float(np.max(gk)) + 4.0 * sigma_log)
     fin &= (g >= lo) & (g <= hi)
     n = int(np.ceil(max(hi - lo, 0.0) / sigma_log)) + 2
-    f, (hc, wc), sc = _coarse_grid(shape, sigma_px, min_factor)
+    f, (hc, wc), sc = _coarse_grid(shape, sigma_px)
     tile = hc + 2  # one replicated row above and below each level, so remap does not bleed
     num = np.zeros((n * tile, wc), np.float32)
     den = np.zeros((n * tile, wc), np.float32)
