@@ -405,7 +405,8 @@ def test_a_lamp_seen_alone_through_a_dark_pane_is_the_pane():
 
 def test_lit_islands_below_the_context_share_count_as_dark():
     """A 10x10 lit square (1 % of a 100x100 frame) and a 40x40 one: with a share of 5 %
-    the small one is zeroed and the large one kept as it was; with 0.5 % both stay."""
+    the small one is zeroed and the large one kept as it was; with 0.5 % both stay; a
+    frame with no dark pixel comes back as it was."""
     from mmfusion.fuse.masks import lit_with_context
 
     lit = np.zeros((100, 100), np.float32)
@@ -415,3 +416,5 @@ def test_lit_islands_below_the_context_share_count_as_dark():
     assert not out[5:15, 5:15].any()
     np.testing.assert_array_equal(out[50:90, 50:90], 1.0)
     np.testing.assert_array_equal(lit_with_context(lit, 0.005), lit)
+    full = np.full((100, 100), 0.9, np.float32)  # no dark pixel: one region, kept
+    np.testing.assert_array_equal(lit_with_context(full, 0.05), full)

@@ -107,8 +107,9 @@ def test_mmwave_map_guided_by_depth_keeps_a_pillar_edge_on_a_dense_codebook():
     spacing, so the plain map is off by more than 0.5 m at 1 px from the step; guided by
     the scene's log-depth every pixel 3 px or more from it (one half-resolution cell
     beyond the one that holds the step) keeps its own side's depth within 5 cm, and a
-    NaN guide (the dark) gives the plain spread (within 0.3 m of the full-resolution
-    one, smeared as much across the step)."""
+    NaN guide (the dark) gives the plain spread: smeared as much across the step, and
+    beyond 3 Gaussian sigmas of it (9 px), where every sample it weighs lies on one
+    surface, within 2 mm of the full-resolution plain spread."""
     from mmfusion.fuse.align import DepthSamples
     from mmfusion.fuse.fused import _mmwave_map
 
@@ -129,5 +130,6 @@ def test_mmwave_map_guided_by_depth_keeps_a_pillar_edge_on_a_dense_codebook():
     far = np.abs(x - 60.5) >= 3
     assert np.max(np.abs(by_depth - depth)[:, far]) < 0.05
     assert np.all((conf > 0) & (conf <= 1))
-    assert np.max(np.abs(dark - plain)) < 0.3
+    one_side = np.abs(x - 60.5) >= 9
+    assert np.max(np.abs(dark - plain)[:, one_side]) < 0.002
     assert np.max(np.abs(dark - depth)[:, [59, 61]]) > 0.5

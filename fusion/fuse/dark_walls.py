@@ -39,11 +39,11 @@ from mmfusion.fuse.edge_on import (
     BAND_M,
     HOUGH_STEP_DEG,
     MIN_OFFSET_M,
-    SAME_PLANE,
     fit_line,
     horizontal_basis,
     hough_peaks,
     refine_line,
+    seen_line,
     unit,
 )
 from mmfusion.fuse.floor import Floor, level_support
@@ -94,10 +94,8 @@ def dark_walls(samples: DepthSamples, rays: np.ndarray, up, mm: np.ndarray, lit:
             continue
         # the densest line through the returns at mid height, not the least-squares one
         # through all: the floor's and the ceiling's at the wall's foot and head lean it
-        lo, hi = span
-        mid = free & (height > lo + 0.25 * (hi - lo)) & (height < hi - 0.25 * (hi - lo))
-        normal2, offset = refine_line(q, mid, *fit_line(q[on]))
-        if any(_same_line(normal2, offset, n, c2) for n, c2 in taken):
+        normal2, offset = refine_line(q, free & _middle(height, *span), *fit_line(q[on]))
+        if seen_line(taken, normal2, offset):
             continue  # a wall found already (the Hough peaks around a wall's line)
         on = free & (np.abs(q @ normal2 - offset) <= tol)  # the refined plane's returns
         if _height_span(height[on]) is None or on.sum() < MIN_SHARE * most:
@@ -127,15 +125,6 @@ def dark_walls(samples: DepthSamples, rays: np.ndarray, up, mm: np.ndarray, lit:
     return out
 
 
-def _same_line(n1: np.ndarray, c1: float, n2: np.ndarray, c2: float) -> bool:
-    """Whether two horizontal lines n . q = c (unit n) are one plane: normals within
-    :data:`~mmfusion.fuse.edge_on.SAME_PLANE` degrees (either sign) and offsets within
-    its metres."""
-    cos = float(n1 @ n2)
-    return (np.degrees(np.arccos(min(1.0, abs(cos)))) < SAME_PLANE[0]
-            and abs(c1 - np.sign(cos) * c2) < SAME_PLANE[1])
-
-
 def _height_span(h: np.ndarray) -> tuple[float, float] | None:
     """(5th, 95th percentile) [m] of the heights ``h`` of a line's returns when they are a
     wall's (step 2 of the module docstring: at least :data:`MIN_RETURNS`, spanning
@@ -143,6 +132,10 @@ def _height_span(h: np.ndarray) -> tuple[float, float] | None:
     otherwise."""
     if h.size < MIN_RETURNS or np.ptp(h) < MIN_HEIGHT_M:
         return None
-    lo, hi = np.percentile(h, [5.0, 95.0])
-    middle = (h > lo + 0.25 * (hi - lo)) & (h < hi - 0.25 * (hi - lo))
-    return (float(lo), float(hi)) if np.mean(middle) >= MIN_MIDDLE_SHARE else None
+    lo, hi = (float(v) for v in np.percentile(h, [5.0, 95.0]))
+    return (lo, hi) if np.mean(_middle(h, lo, hi)) >= MIN_MIDDLE_SHARE else None
+
+
+def _middle(h: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    """``bool`` like ``h``: the heights [m] in the middle half of the span [lo, hi]."""
+    return (h > lo + 0.25 * (hi - lo)) & (h < hi - 0.25 * (hi - lo))

@@ -279,7 +279,7 @@ def edge_on_panes(samples: DepthSamples, up, known=(), lines=None) -> list[EdgeO
         partner = ((np.abs(la - a1) <= 4) & (np.abs(lc - c1) <= 4 * HOUGH_BIN_M)
                    & (np.abs(lh - h1) >= MIN_HEIGHT_M))
         partner[:i + 1] = False
-        if not partner.any() or _seen(tried, n2[a1], c1):
+        if not partner.any() or seen_line(tried, n2[a1], c1):
             continue
         tried.append((n2[a1], c1))
         h2 = lh[np.argmax(partner)]  # the strongest partner (lines are strongest first)
@@ -370,7 +370,7 @@ def _contrast(r: np.ndarray, tol: np.ndarray) -> float:
     return peak / max(flank, 1.0)
 
 
-def _seen(tried: list[tuple[np.ndarray, float]], n: np.ndarray, c: float) -> bool:
+def seen_line(tried: list[tuple[np.ndarray, float]], n: np.ndarray, c: float) -> bool:
     """Whether the line n . q = c is one of ``tried`` (:data:`SAME_PLANE`; a line and its
     flipped twin are the same)."""
     cos_max = np.cos(np.deg2rad(SAME_PLANE[0]))

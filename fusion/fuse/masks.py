@@ -60,7 +60,10 @@ behind a pane: a lamp or a screen seen alone in a dark frame gives the net no co
 def lit_with_context(lit: np.ndarray, min_share: float = LIT_CONTEXT) -> np.ndarray:
     """``[H, W] float32``: ``lit`` (in [0, 1]) where its lit pixels (>= 0.5) form a
     connected region (8-connected) of at least ``min_share`` of the image, 0 elsewhere:
-    the small lit islands of a dark frame count as dark."""
+    the small lit islands of a dark frame count as dark (a frame with no dark pixel is
+    one lit region: ``lit`` itself, without labelling it)."""
+    if not np.any(lit < 0.5):
+        return np.asarray(lit, np.float32)
     n, lab, stats, _ = cv2.connectedComponentsWithStats((lit >= 0.5).astype(np.uint8), connectivity=8)
     big = stats[:, cv2.CC_STAT_AREA] >= min_share * lit.size
     big[0] = False
