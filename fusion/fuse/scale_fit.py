@@ -5,14 +5,13 @@ domain: d = s x + t for metric and relative-depth nets, 1/d = s x + t for
 relative-disparity nets (the affine-invariant output of MiDaS / Depth Anything).
 :func:`fit_ls` is the ordinary least-squares fit (the "global alignment" baseline of
 depth-completion papers); :func:`fit_robust` minimises the Huber loss of the relative
-residuals (s x + t - y) / y with scipy's bounded quasi-Newton ``minimize``, so that
+residuals (s x + t - y) / y by a projected Newton method, so that
 samples where the two sensors see different surfaces (glass, edges) do not pull the fit.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import minimize
 
 from mmfusion.errors import InputError
 from mmfusion.fusion_types import NET_KINDS
@@ -88,27 +87,68 @@ def fit_robust(x, y, w=None, huber_rel: float = HUBER_REL, near_weight: float = 
     never nearer, so such residuals are the likelier outliers. (In disparity the sign
     flips; the caller passes y and x in the net's domain and b applies to depth-nearer.)
 
-    The loss is convex in (s, t) and has a closed-form gradient, so scipy's bounded
-    quasi-Newton ``minimize(method="L-BFGS-B")`` finds its minimum; it is the one
-    scipy's ``least_squares(loss="huber")`` finds (tests/test_scale_fit.py), in about a
-    third of the time."""
+    The loss is convex and piecewise quadratic in (s, t), so a projected Newton method
+    with a backtracking line search (:func:`_newton_huber`) reaches its minimum in a few
+    steps, the one scipy's ``least_squares(loss="huber")`` finds
+    (tests/test_scale_fit.py), in a tenth of the time of scipy's quasi-Newton
+    ``minimize``."""
     x, y, w = _usable(x, y, w)
     s0, t0 = fit_ls(x, y, w)
     if x.size < 3 or np.ptp(x) == 0:
         return s0, t0
-    sw = np.sqrt(w) / y
     sign = -1.0 if disparity else 1.0
-    d = float(huber_rel)
+    s, t = _newton_huber(x, y, np.sqrt(w) / y, float(huber_rel), float(near_weight), sign,
+                         np.array([max(s0, MIN_SCALE * 10.0), t0]))
+    return s, t
 
-    def cost_grad(p):
-        e = p[0] * x + p[1] - y
-        c = np.where(sign * e > 0, near_weight, 1.0) * sw  # the residual is c e
+
+def _newton_huber(x, y, sw, d, near_weight, sign, p, max_steps: int = 100):
+    """Minimise sum Huber_d(c (s x + t - y)), c = ``sw`` x (``near_weight`` where
+    ``sign`` x residual > 0, else 1), over s >= MIN_SCALE from ``p`` = (s, t).
+
+    Newton steps on the quadratic pieces (the Hessian sums c^2 [x 1][x 1]^T over the
+    residuals within d; the linear pieces add none), s held at its bound while the
+    gradient pushes it below, each step halved until the loss falls (Armijo). The
+    minimum of a convex piecewise quadratic is reached once the pieces stop changing."""
+    def parts(q):
+        e = q[0] * x + q[1] - y
+        c = np.where(sign * e > 0, near_weight * sw, sw)
         r = c * e
         quad = np.abs(r) <= d
         cost = 0.5 * np.sum(np.where(quad, r * r, 2.0 * d * np.abs(r) - d * d))
-        g = np.where(quad, r, d * np.sign(r)) * c  # d cost / d e
-        return cost, np.array([g @ x, g.sum()])
+        return cost, c, r, quad
 
-    res = minimize(cost_grad, x0=[max(s0, MIN_SCALE * 10.0), t0], jac=True, method="L-BFGS-B",
-                   bounds=[(MIN_SCALE, None), (None, None)], options={"ftol": 1e-12, "gtol": 1e-10})
-    return float(res.x[0]), float(res.x[1])
+    p = np.asarray(p, dtype=np.float64)
+    cost, c, r, quad = parts(p)
+    for _ in range(max_steps):
+        gi = np.where(quad, r, d * np.sign(r)) * c  # d cost / d residual
+        g0, g1 = float(gi @ x), float(gi.sum())
+        hq = np.where(quad, c * c, 0.0)
+        h00, h01, h11 = float(hq @ (x * x)), float(hq @ x), float(hq.sum())
+        det = h00 * h11 - h01 * h01
+        if p[0] <= MIN_SCALE and g0 > 0:  # s held at its bound: t alone
+            step = np.array([0.0, -g1 / h11 if h11 > 0 else -g1 * d / max(abs(g1), 1e-300)])
+        elif det > 1e-12 * (h00 + h11) ** 2:
+            step = np.array([(h01 * g1 - h11 * g0) / det, (h01 * g0 - h00 * g1) / det])
+        else:  # no residual within d (or one x): a gradient step of a sensible size
+            step = -np.array([g0, g1]) * (d / max(np.hypot(g0, g1), 1e-300))
+        g = np.array([g0, g1])
+        slope = float(g @ step)
+        if slope >= 0:
+            break
+        alpha = 1.0
+        while True:
+            q = p + alpha * step
+            q[0] = max(q[0], MIN_SCALE)
+            new = parts(q)
+            if new[0] <= cost + 1e-4 * alpha * slope or alpha < 1e-12:
+                break
+            alpha *= 0.5
+        done = np.all(np.abs(q - p) <= 1e-13 * (1.0 + np.abs(p)))
+        p = q
+        if new[0] >= cost and done:
+            break
+        cost, c, r, quad = new
+        if done:
+            break
+    return float(p[0]), float(p[1])
