@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pytest
 
 from mmfusion.fuse.align import align_ranges
 from mmfusion.fuse.fused import SOURCE, fuse_depth
@@ -418,3 +419,22 @@ def test_lit_islands_below_the_context_share_count_as_dark():
     np.testing.assert_array_equal(lit_with_context(lit, 0.005), lit)
     full = np.full((100, 100), 0.9, np.float32)  # no dark pixel: one region, kept
     np.testing.assert_array_equal(lit_with_context(full, 0.05), full)
+
+
+@pytest.mark.parametrize("radius", [3.0, 8.4, 17.0, 30.0])
+def test_within_px_is_the_disk_dilation_within_two_percent(radius):
+    """Against scipy's exact Euclidean distance transform: every pixel nearer than
+    0.98 r to a mask pixel is in, every pixel farther than 1.02 r is out (the chamfer
+    distance's bound)."""
+    from scipy.ndimage import distance_transform_edt
+
+    from mmfusion.fuse.planes import within_px
+
+    rng = np.random.default_rng(int(radius * 10))
+    mask = rng.uniform(size=(150, 260)) < 0.003
+    mask[75, 130] = True
+    exact = distance_transform_edt(~mask)
+    r = round(radius)
+    got = within_px(mask, radius)
+    assert np.all(got[exact <= 0.98 * r])
+    assert not np.any(got[exact > 1.02 * r])

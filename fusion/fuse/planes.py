@@ -218,10 +218,10 @@ def returns_coplanar(pane: Pane, samples: DepthSamples, mask: np.ndarray) -> boo
 
 def within_px(mask: np.ndarray, radius_px: float) -> np.ndarray:
     """``[H, W] bool``: the pixels within ``radius_px`` (rounded) of a pixel of ``mask``
-    ``[H, W] bool`` (its dilation by a disk; exact Euclidean distances, OpenCV's
-    ``distanceTransform``, cheaper than ``dilate`` with a disk of more than a few px)."""
-    return cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2,
-                                 cv2.DIST_MASK_PRECISE) <= round(radius_px)
+    ``[H, W] bool`` (its dilation by a disk). Distances are OpenCV's 5x5 chamfer
+    ``distanceTransform``, within 2 % of the Euclidean distance and four times cheaper than
+    the exact transform (which ``dilate`` with a disk of more than a few px is slower still)."""
+    return cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5) <= round(radius_px)
 
 
 def behind_plane(dp: np.ndarray, net_depth: np.ndarray, mm_depth: np.ndarray, rel_tol: float,
