@@ -133,3 +133,59 @@ def test_mmwave_map_guided_by_depth_keeps_a_pillar_edge_on_a_dense_codebook():
     one_side = np.abs(x - 60.5) >= 9
     assert np.max(np.abs(dark - plain)[:, one_side]) < 0.002
     assert np.max(np.abs(dark - depth)[:, [59, 61]]) > 0.5
+
+
+def test_nearest_sample_map_is_the_voronoi_of_the_samples():
+    """Against the brute-force nearest sample (pixel centres, Euclidean): the same value
+    on at least 90 % of the pixels at full resolution and 80 % at half (only cell borders
+    differ), and every pixel holds some sample's value."""
+    from mmfusion.fuse.spread import nearest_sample_map
+
+    rng = np.random.default_rng(5)
+    h, w = 72, 128
+    uv = rng.uniform([0, 0], [w, h], (60, 2))
+    vals = rng.uniform(1.0, 6.0, 60).astype(np.float32)
+    yy, xx = np.mgrid[0:h, 0:w] + 0.5
+    truth = vals[np.argmin((xx[..., None] - uv[:, 0]) ** 2 + (yy[..., None] - uv[:, 1]) ** 2, axis=-1)]
+    for scale, share in ((1, 0.9), (2, 0.8)):
+        got = nearest_sample_map((h, w), uv, vals, scale)
+        assert got.shape == (h, w)
+        assert np.mean(got == truth) >= share
+        assert np.all(np.isin(got, vals))
+    assert np.all(np.isnan(nearest_sample_map((h, w), uv[:0], vals[:0])))
+
+
+def test_dark_mmwave_map_guided_by_the_nearest_return_keeps_to_one_surface():
+    """In the dark (no image guide) a box at 2 m before a wall at 5 m, beams 20 px apart
+    (the step between two columns of them): the plain spread blends the two into depths
+    that are neither (over 20 % of the pixels within a beam spacing of the step more than
+    10 % off both surfaces); guided by the nearest return each pixel more than two
+    half-resolution cells (2 BILATERAL_SCALE px) from the border of the beams' cells keeps
+    to one surface (none of them is neither), and away from the step both maps agree
+    within 1 mm."""
+    from mmfusion.fuse.align import DepthSamples
+    from mmfusion.fuse.fused import BILATERAL_SCALE, _mmwave_map
+
+    h, w = 100, 200
+    x = np.arange(w)
+    depth = (np.where(x < 100, 2.0, 5.0) * np.ones((h, 1))).astype(np.float32)
+    vv, uu = np.mgrid[10:h:20, 10:w:20]
+    uv = np.stack([uu.ravel() + 0.5, vv.ravel() + 0.5], 1).astype(np.float64)
+    d = depth[vv.ravel(), uu.ravel()].astype(np.float64)
+    k = d.size
+    smp = DepthSamples(uv, d, d, np.zeros((k, 3)), np.tile([0.0, 0.0, 1.0], (k, 1)), np.ones(k),
+                       np.full(k, 10.0), np.arange(k))
+    dark = np.ones((h, w), bool)
+    plain, _ = _mmwave_map(smp, (h, w), np.ones(k), 10.0, None, 10, 4e-3)
+    kept, _ = _mmwave_map(smp, (h, w), np.ones(k), 10.0, None, 10, 4e-3, None, 0.1, dark)
+
+    def neither(m):
+        return (np.abs(m / 2.0 - 1) > 0.1) & (np.abs(m / 5.0 - 1) > 0.1)
+
+    near_step = np.abs(x - 99.5) <= 20
+    assert np.mean(neither(plain)[:, near_step]) > 0.2
+    off_border = np.abs(x - 99.5) > 2 * BILATERAL_SCALE
+    assert np.mean(neither(plain)[:, near_step & off_border]) > 0.2
+    assert not np.any(neither(kept)[:, off_border])
+    far = np.abs(x - 99.5) >= 60
+    assert np.max(np.abs(kept - plain)[:, far]) < 1e-3

@@ -22,7 +22,10 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
 4. Where RGB is unreliable, depth from mmWave: the samples spread by normalized
    convolution at half a beam spacing (with ``mm_depth_guide``, where the image is lit,
    guided by the aligned net's log-depth as the local scale is, so a return does not
-   spill across a depth edge the net sees) and made edge-aware by the guided filter.
+   spill across a depth edge the net sees; with ``dark_beam_guide``, where the image is
+   dark, guided by the log-depth of the nearest return, so two surfaces meet where their
+   beams do instead of blending into a depth that is neither) and made edge-aware by the
+   guided filter.
    The guided filters' guide is the colour image (``colour_guide``) or its luma.
 5. Panes (:mod:`mmfusion.fuse.planes`): confident seen-through returns (against the
    aligned net and, for a metric net, its own scale) grouped by range define a pane's
@@ -107,6 +110,7 @@ from mmfusion.fuse.spread import (
     coarse_guided_blur_by_depth,
     gray01,
     guided,
+    nearest_sample_map,
     normalized_blur,
     normalized_blur_at,
 )
@@ -133,6 +137,7 @@ FUSED_DEFAULTS: dict = {
     "dark_veto_rel": 0.5,
     "depth_guide": True,
     "mm_depth_guide": True,
+    "dark_beam_guide": True,
     "colour_guide": True,
     "depth_sigma_log": 0.1,
     "pane_holes": True,
@@ -174,6 +179,7 @@ FUSED_HELP: dict[str, str] = {
     "dark_levels": "step 6b: floor and ceiling in the dark from mmWave alone",
     "dark_walls": "step 6c: walls in the dark from mmWave alone, when no pane is found",
     "mm_depth_guide": "step 4: mmWave map spread guided by the aligned net's log-depth where lit",
+    "dark_beam_guide": "step 4: ... and by the nearest return's log-depth where dark",
     "colour_guide": "steps 2, 4: the guided filters follow the colour image (else its luma)",
     "lit_context": "step 5: lit regions under this share of the image count as dark (0: off)",
     "lobe_beams": "step 2: a nearer surface's returns within this many footprint radii leave it (0: off)",
@@ -335,11 +341,12 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     # 4. mmWave dense map (normalized convolution guided by the aligned net's depth where
     # the image is lit, then edge-aware), on the second core while steps 2-3 run
     g_mm = None
-    if o["mm_depth_guide"]:
+    if o["mm_depth_guide"] or o["dark_beam_guide"]:
         with np.errstate(divide="ignore", invalid="ignore"):
-            g_mm = np.where(lit >= 0.5, np.log(aligned), np.nan).astype(np.float32)
+            g_mm = np.where((lit >= 0.5) & o["mm_depth_guide"], np.log(aligned), np.nan).astype(np.float32)
+    dark_px = (lit < 0.5) if o["dark_beam_guide"] and np.any(lit < 0.5) else None
     mm_job = _worker().submit(_mmwave_map, smp, (h, w), mm_w, sig_mm, guide, rad, o["guide_eps"],
-                              g_mm, o["depth_sigma_log"])
+                              g_mm, o["depth_sigma_log"], dark_px)
     edges = _edges(gray, lit, (h, w))
     floor = None
     if o["floor_plane"] and inputs.camera is not None:  # step 6, on the second core
@@ -516,7 +523,8 @@ def _lobe_catches(aligned: np.ndarray, smp: DepthSamples, lk: np.ndarray, radius
 
 def _mmwave_map(smp: DepthSamples, shape: tuple[int, int], weights: np.ndarray, sigma_px: float,
                 guide: np.ndarray | None, radius_px: int, eps: float, guide_log: np.ndarray | None = None,
-                sigma_log: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+                sigma_log: float = 0.1, nearest_at: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
     """Step 4: ``(mm, mm_conf)``, the mmWave depth map [m] and its confidence in [0, 1]
     (the spread sample confidence times the sample density), both ``[H, W]``.
 
@@ -526,7 +534,15 @@ def _mmwave_map(smp: DepthSamples, shape: tuple[int, int], weights: np.ndarray, 
     (:func:`mmfusion.fuse.spread.guided_blur_by_depth`: a pillar's returns fill the
     pillar, the wall's the wall, where the beams are wider than the gap between their
     edges; on a grid :data:`BILATERAL_SCALE` times coarser); then the guided filter on
-    ``guide`` (``[H, W]`` or ``[H, W, 3]``)."""
+    ``guide`` (``[H, W]`` or ``[H, W, 3]``). Where ``nearest_at`` (``[H, W] bool``) the
+    log-guide is the log-depth of the nearest return
+    (:func:`mmfusion.fuse.spread.nearest_sample_map`): where the image is dark and
+    nothing else tells where one surface ends, each pixel keeps to the surface of its
+    nearest beam, and the returns of that surface are averaged over it."""
+    if nearest_at is not None:
+        near = np.log(nearest_sample_map(shape, smp.uv, smp.depth_m.astype(np.float32), BILATERAL_SCALE))
+        base = np.full(shape, np.nan, np.float32) if guide_log is None else guide_log
+        guide_log = np.where(nearest_at, near, base).astype(np.float32)
     if guide_log is not None:
         mm, density = coarse_guided_blur_by_depth(shape, smp.uv, smp.depth_m, weights, sigma_px, guide_log,
                                                   sigma_log, BILATERAL_SCALE)

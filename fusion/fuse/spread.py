@@ -197,6 +197,33 @@ def guided_blur_by_depth(shape, uv, values, weights, sigma_px: float, guide_log:
     return out.astype(np.float32), np.where(reach, dd / peak, dens).astype(np.float32)
 
 
+def nearest_sample_map(shape: tuple[int, int], uv: np.ndarray, values: np.ndarray, scale: int = 1
+                       ) -> np.ndarray:
+    """``[H, W] float32``: each pixel the value of the sample nearest to it on the image
+    (the Voronoi cells of the samples' ``uv`` [px]; OpenCV's labelled
+    ``distanceTransform``, 5x5 chamfer distances), made on a grid ``scale`` times coarser
+    and copied back to full size (its cell borders placed within ``scale`` px); NaN
+    everywhere without a sample."""
+    h, w = shape
+    if len(values) == 0:
+        return np.full(shape, np.nan, np.float32)
+    hs, ws = -(-h // scale), -(-w // scale)
+    j = np.clip(np.floor(uv[:, 0] / scale).astype(np.int64), 0, ws - 1)
+    i = np.clip(np.floor(uv[:, 1] / scale).astype(np.int64), 0, hs - 1)
+    free = np.ones((hs, ws), np.uint8)
+    free[i, j] = 0
+    _, lab = cv2.distanceTransformWithLabels(free, cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL)
+    # labels number the zero pixels 1.. in row-major order; the last sample on a pixel wins
+    order = np.flatnonzero(free.reshape(-1) == 0)
+    per_px = np.empty(hs * ws, np.float32)
+    per_px[i * ws + j] = values
+    table = np.concatenate([[np.nan], per_px[order]]).astype(np.float32)
+    out = table[lab]
+    if scale > 1:
+        out = cv2.resize(out, (ws * scale, hs * scale), interpolation=cv2.INTER_NEAREST)[:h, :w]
+    return out
+
+
 def coarse_guided_blur_by_depth(shape, uv, values, weights, sigma_px: float, guide_log: np.ndarray,
                                 sigma_log: float, scale: int) -> tuple[np.ndarray, np.ndarray]:
     """:func:`guided_blur_by_depth` on a grid ``scale`` times coarser than ``shape`` (the
