@@ -240,3 +240,29 @@ def test_every_fused_option_has_a_help_line():
 
     assert set(FUSED_HELP) == set(FUSED_DEFAULTS)
     assert all(line.strip() for line in FUSED_HELP.values())
+
+
+def test_a_metric_net_is_not_flattened_onto_a_pane_that_fills_half_the_view(monkeypatch):
+    """Half the beams (the middle columns) report a pane's perpendicular distance, 1.5 m,
+    and the rest the room; the metric net reads the room 10 % far. The affine fit goes
+    flat (scale at MIN_SCALE: one depth explains the pane's returns); step 1 then takes
+    the net's own scale (t = 0), which keeps its shape, and the fused map beside the pane
+    is within 1 % of the truth (panes off, to see step 1 alone) where the flattened net
+    leaves over 2 %."""
+    import mmfusion.fuse.fused as fused_mod
+    from mmfusion.fuse.scale_fit import MIN_SCALE
+
+    depth, oid = _scene()
+    smp, _ = _samples(depth)
+    pane = np.abs(smp.uv[:, 0] - W / 2) < W / 4
+    smp2 = align_ranges(np.where(pane, 1.5, smp.range_m), smp.directions, np.zeros(3), CAM,
+                        np.full(smp.k, 0.9))
+    inputs = _inputs(depth * 1.1, _rgb(oid), smp2)
+    beside = np.abs(np.arange(W)[None, :] + 0.5 - W / 2) * np.ones((H, 1)) > W / 4 + 16
+    det = fuse_depth(inputs, {"planes": False})
+    assert 0.3 < det.scale_shift[0] and det.scale_shift[1] == 0.0
+    assert abs_rel(det.fused.depth[beside], depth[beside]) < 0.01
+    monkeypatch.setattr(fused_mod, "METRIC_MIN_SCALE", 0.0)
+    flat = fuse_depth(inputs, {"planes": False})
+    assert flat.scale_shift[0] == pytest.approx(MIN_SCALE)
+    assert abs_rel(flat.fused.depth[beside], depth[beside]) > 0.02

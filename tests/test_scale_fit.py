@@ -83,3 +83,27 @@ def test_a_fit_that_would_flip_the_scale_is_held_at_the_least_scale():
     assert s == pytest.approx(MIN_SCALE, abs=1e-9)
     s2, t2 = _scipy_huber(x, y, np.ones(300), 0.05, 1.0)
     assert abs(t - t2) < 1e-4
+
+
+@pytest.mark.parametrize("near_weight, outliers", [(1.0, 0.0), (0.3, 0.3)])
+def test_scale_only_fit_is_the_minimum_of_its_loss(near_weight, outliers):
+    """shift=False: t = 0 and s minimises the same Huber loss with t = 0, as scipy's
+    bounded scalar search finds it (within 1e-6 relative); on clean data y = 1.4 x it
+    is 1.4."""
+    from scipy.optimize import minimize_scalar
+
+    x, y, w = _data(outliers=outliers, seed=7)
+    y = 1.4 * x * (1 + 0.01 * np.random.default_rng(1).standard_normal(x.size)) if outliers == 0 else y
+    s, t = fit_robust(x, y, w, 0.05, near_weight, shift=False)
+    assert t == 0.0
+    sw = np.sqrt(w) / y
+
+    def loss(sc):
+        e = sc * x - y
+        r = np.where(e > 0, near_weight, 1.0) * sw * e
+        return np.sum(np.where(np.abs(r) <= 0.05, 0.5 * r * r, 0.05 * np.abs(r) - 0.5 * 0.05 ** 2))
+
+    ref = minimize_scalar(loss, bounds=(0.1, 10.0), method="bounded", options={"xatol": 1e-10}).x
+    assert abs(s - ref) <= 1e-6 * ref
+    if outliers == 0:
+        assert abs(s - 1.4) < 0.005

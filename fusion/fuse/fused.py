@@ -6,7 +6,8 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
 1. Global alignment: a robust (Huber) scale and shift of N to the samples in the net's
    own domain (:func:`mmfusion.fuse.scale_fit.fit_robust`) gives the aligned depth A.
    Samples whose beam footprint straddles a depth edge of N are down-weighted (the
-   footprint mixes surfaces there).
+   footprint mixes surfaces there). A metric net flattened by it (scale below
+   :data:`METRIC_MIN_SCALE`) gets the scale-only fit instead.
 2. Local scale: the per-sample log ratios l_k = log(d_k / A(u_k)) (less the returns a
    nearer surface sent through the beam's main lobe, ``lobe_beams``) are spread by
    normalized convolution (a Gaussian of a few beam spacings), re-weighted once by their
@@ -127,7 +128,7 @@ FUSED_DEFAULTS: dict = {
     "transparent_m": 0.15,
     "leak_beams": 3.0,
     "inconsistent_log": 0.15,
-    "seed_confidence": 0.5,
+    "seed_confidence": 0.0,
     "plane_rel_tol": 0.05,
     "pane_confidence": 0.7,
     "guide_eps": 4e-3,
@@ -161,7 +162,7 @@ FUSED_HELP: dict[str, str] = {
     "transparent_m": "step 3: ... and by at least this much [m]",
     "leak_beams": "steps 3, 5: a strong return leaks this many footprint radii through the beam's skirt",
     "inconsistent_log": "step 3: local spread of the log ratios above which RGB is not trusted",
-    "seed_confidence": "step 3: least return confidence to count as seen through",
+    "seed_confidence": "step 3: least return confidence to count as seen through (0: any)",
     "plane_rel_tol": "steps 5, 6: a sensor sees beyond a plane when farther by this share",
     "pane_confidence": "step 5: least confidence of a pane's seed returns",
     "guide_eps": "steps 2, 4: regularisation of the guided filters [guide units^2]",
@@ -186,8 +187,16 @@ FUSED_HELP: dict[str, str] = {
 }
 """One line per option of :data:`FUSED_DEFAULTS` (``mmfusion plugins``)."""
 
-ZERO_TURNS_OFF = frozenset({"lit_context", "lobe_beams"})
+ZERO_TURNS_OFF = frozenset({"lit_context", "lobe_beams", "seed_confidence"})
 """The numeric options of :data:`FUSED_DEFAULTS` that 0 turns off (the others must be > 0)."""
+
+METRIC_MIN_SCALE = 0.5
+"""Step 1 for a metric net: an affine fit whose scale is below this has flattened the
+net's depth more than twofold, which a net trained on metric depth does not err by; it
+has been pulled onto returns of one range (a pane that fills the view returns its
+perpendicular distance to most beams, and its scale then goes to :data:`MIN_SCALE
+<mmfusion.fuse.scale_fit.MIN_SCALE>`), and the scale-only robust fit (t = 0) is used
+instead."""
 
 BILATERAL_SCALE = 2
 """The depth-guided spreads (the local scale of step 2, the mmWave map of step 4 and
@@ -337,6 +346,10 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     wk = conf * w_edge
     s, t = fit_robust(x, target(smp.depth_m, kind), wk, o["huber_rel"], o["near_weight"],
                       kind == "relative-disparity")
+    if kind == "metric" and s < METRIC_MIN_SCALE and np.mean(sample_image(lit, smp.uv) >= 0.5) >= 0.5:
+        # the affine fit flattened a metric net onto a pane's returns: its own scale
+        # (in the dark the net's shape is noise, and a flat fit vetoes nothing)
+        s, t = fit_robust(x, smp.depth_m, wk, o["huber_rel"], o["near_weight"], shift=False)
     aligned = to_depth(net * np.float32(s) + np.float32(t), kind)
     # 4. mmWave dense map (normalized convolution guided by the aligned net's depth where
     # the image is lit, then edge-aware), on the second core while steps 2-3 run

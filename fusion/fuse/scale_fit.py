@@ -77,7 +77,7 @@ def fit_ls(x, y, w=None) -> tuple[float, float]:
 
 
 def fit_robust(x, y, w=None, huber_rel: float = HUBER_REL, near_weight: float = 1.0,
-               disparity: bool = False) -> tuple[float, float]:
+               disparity: bool = False, shift: bool = True) -> tuple[float, float]:
     """(s, t) minimising sum Huber(sqrt(w) b (s x + t - y) / y), the Huber loss of scale
     ``huber_rel`` (quadratic within it, linear beyond), with s >= :data:`MIN_SCALE`,
     started from the least-squares fit.
@@ -91,20 +91,28 @@ def fit_robust(x, y, w=None, huber_rel: float = HUBER_REL, near_weight: float = 
     with a backtracking line search (:func:`_newton_huber`) reaches its minimum in a few
     steps, the one scipy's ``least_squares(loss="huber")`` finds
     (tests/test_scale_fit.py), in a tenth of the time of scipy's quasi-Newton
-    ``minimize``."""
+    ``minimize``.
+
+    With ``shift`` False, t = 0 and s alone is fitted (started from the weighted mean
+    ratio): the fit for a metric net's own scale."""
     x, y, w = _usable(x, y, w)
-    s0, t0 = fit_ls(x, y, w)
-    if x.size < 3 or np.ptp(x) == 0:
-        return s0, t0
-    sign = -1.0 if disparity else 1.0
-    s, t = _newton_huber(x, y, np.sqrt(w) / y, float(huber_rel), float(near_weight), sign,
-                         np.array([max(s0, MIN_SCALE * 10.0), t0]))
-    return s, t
+    if shift:
+        s0, t0 = fit_ls(x, y, w)
+        if x.size < 3 or np.ptp(x) == 0:
+            return s0, t0
+        start = np.array([max(s0, MIN_SCALE * 10.0), t0])
+    else:
+        if not np.any(x > 0):
+            return 1.0, 0.0
+        start = np.array([max(float(np.sum(w * y) / np.sum(w * x)), MIN_SCALE), 0.0])
+    return _newton_huber(x, y, np.sqrt(w) / y, float(huber_rel), float(near_weight),
+                         -1.0 if disparity else 1.0, start, shift=shift)
 
 
-def _newton_huber(x, y, sw, d, near_weight, sign, p, max_steps: int = 100):
+def _newton_huber(x, y, sw, d, near_weight, sign, p, max_steps: int = 100, shift: bool = True):
     """Minimise sum Huber_d(c (s x + t - y)), c = ``sw`` x (``near_weight`` where
-    ``sign`` x residual > 0, else 1), over s >= MIN_SCALE from ``p`` = (s, t).
+    ``sign`` x residual > 0, else 1), over s >= MIN_SCALE from ``p`` = (s, t) (t held
+    where it starts unless ``shift``).
 
     Newton steps on the quadratic pieces (the Hessian sums c^2 [x 1][x 1]^T over the
     residuals within d; the linear pieces add none), s held at its bound while the
@@ -126,7 +134,11 @@ def _newton_huber(x, y, sw, d, near_weight, sign, p, max_steps: int = 100):
         hq = np.where(quad, c * c, 0.0)
         h00, h01, h11 = float(hq @ (x * x)), float(hq @ x), float(hq.sum())
         det = h00 * h11 - h01 * h01
-        if p[0] <= MIN_SCALE and g0 > 0:  # s held at its bound: t alone
+        if not shift:  # s alone
+            if p[0] <= MIN_SCALE and g0 > 0:
+                break
+            step = np.array([-g0 / h00 if h00 > 0 else -np.sign(g0) * d * max(p[0], MIN_SCALE), 0.0])
+        elif p[0] <= MIN_SCALE and g0 > 0:  # s held at its bound: t alone
             step = np.array([0.0, -g1 / h11 if h11 > 0 else -g1 * d / max(abs(g1), 1e-300)])
         elif det > 1e-12 * (h00 + h11) ** 2:
             step = np.array([(h01 * g1 - h11 * g0) / det, (h01 * g0 - h00 * g1) / det])
