@@ -182,3 +182,27 @@ def test_bench_refuses_a_folder_that_is_not_a_bench(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "--out" in err[0], err
     assert sorted((p.name, p.read_bytes()) for p in out.iterdir()) == before
+
+
+def test_a_resumed_bench_clears_what_a_killed_one_was_writing(tmp_path):
+    """A kill -9 while the report, a cell or a figure was being written leaves its hidden
+    temporary (``.<name>.<random>.tmp``); the next run of the same bench removes them in
+    the folder and in ``cells/``, and leaves every other file (a user's ``notes.tmp``, a
+    hidden ``.keep``) and the finished cells as they were."""
+    out = tmp_path / "out"
+    cmd, env = _bench(tmp_path, QUICK, out)
+    cmd = _main_cmd(cmd)
+    first = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+    assert first.returncode == 0, first.stderr
+    cells = sorted((out / "cells").glob("*.json"))
+    before = {p: p.read_bytes() for p in cells}
+    stale = [out / ".report.md.k1x9q2.tmp", out / ".two-walls_on_s0.a8b7c6.png.tmp",
+             out / "cells" / ".two-walls__on__s0__mmwave.json.zz3y.tmp"]
+    keep = [out / "notes.tmp", out / ".keep"]
+    for p in stale + keep:
+        p.write_bytes(b"half")
+    again = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr
+    assert not any(p.exists() for p in stale)
+    assert all(p.read_bytes() == b"half" for p in keep)
+    assert {p: p.read_bytes() for p in cells} == before

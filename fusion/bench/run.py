@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from mmfusion.bench.spec import BenchSpec, Cell, scene_stem
-from mmfusion.io.atomic import write_atomic, write_json
+from mmfusion.io.atomic import remove_stale_temps, write_atomic, write_json
 
 REGION_KEYS = ("abs_rel", "delta1", "within_0_15m")
 """Per-region columns of results.csv (beside every label's)."""
@@ -103,6 +103,8 @@ def run_bench(spec: BenchSpec, out: Path, progress: bool | None = None) -> list[
     check_out(out, spec)
     code = code_sha256(spec)
     cells_dir = out / "cells"
+    for folder in (out, cells_dir):  # what a killed run was writing when it died
+        remove_stale_temps(folder)
     cells = spec.cells()
     todo = [c for c in cells if not is_current(cells_dir / f"{c.key}.json", code)]
     show = sys.stderr.isatty() if progress is None else progress

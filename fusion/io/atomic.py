@@ -35,6 +35,26 @@ def write_atomic(path: Path, write: Callable[[io.BufferedWriter], None]) -> Path
     return path
 
 
+def remove_stale_temps(folder: Path) -> list[Path]:
+    """Remove the temporaries that a killed writer left in ``folder`` (not below it): the
+    hidden ``.<name>.<random>.tmp`` files of :func:`write_atomic` and of the figures
+    (``.<stem>.<random>.png.tmp``). A ``kill -9`` between a temporary's creation and its
+    rename cannot be caught, so a resumed run clears them; other files, hidden or not,
+    stay. Returns the removed paths."""
+    folder = Path(folder)
+    gone: list[Path] = []
+    if not folder.is_dir():
+        return gone
+    for p in sorted(folder.glob(".*.tmp")):
+        if p.is_file():
+            try:
+                p.unlink()
+            except FileNotFoundError:  # removed by someone else meanwhile
+                continue
+            gone.append(p)
+    return gone
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
