@@ -13,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 from mmfusion.fuse.align import align_ranges
-from mmfusion.fuse.dark_levels import dark_levels, level_height
+from mmfusion.fuse.dark_levels import dark_levels
+from mmfusion.fuse.floor import level_height
 from mmfusion.fuse.fused import SOURCE, fuse_depth
 from mmfusion.fusion_types import FusionInputs
 from mmfusion.metrics import abs_rel
@@ -62,7 +63,7 @@ def test_dark_fused_map_takes_floor_and_ceiling_planes():
     98 % of them within 2 cm; under 8 % of the wall pixels are taken (near the corners,
     where the planes meet the walls and the spread map agrees with both), the walls'
     AbsRel rising by at most 0.002; the map's AbsRel drops below 0.7 of that without it.
-    Lit, nothing changes (the net draws the floor there)."""
+    Lit, with ``lit_ceiling`` off nothing changes (the net draws the floor there)."""
     rays = CAM.pixel_rays()
     t, which = _trace(rays)
     truth = (t * rays[..., 2]).astype(np.float32)
@@ -73,7 +74,7 @@ def test_dark_fused_map_takes_floor_and_ceiling_planes():
         net = truth * np.float32(1.3)  # a net that is metric but off by 30 %
         inp = FusionInputs(np.full((H, W), np.nan, np.float32), np.zeros((H, W), np.float32), rgb,
                            net, "metric", smp, CAM, up=UP)
-        on = fuse_depth(inp, {"dark_walls": False}).fused
+        on = fuse_depth(inp, {"dark_walls": False, "lit_ceiling": not lit}).fused
         off = fuse_depth(inp, {"dark_levels": False, "dark_walls": False}).fused
         if lit:
             assert np.array_equal(on.depth, off.depth, equal_nan=True)
@@ -88,12 +89,36 @@ def test_dark_fused_map_takes_floor_and_ceiling_planes():
         assert abs_rel(on.depth, truth) < 0.7 * abs_rel(off.depth, truth)
 
 
+def test_lit_ceiling_takes_the_ceiling_and_leaves_the_floor_to_the_net():
+    """Lights on, with ``lit_ceiling``: over 70 % of the ceiling's pixels are its plane,
+    98 % of them within 2 cm, where a net off by 30 % had them; the floor is what it is
+    without (step 6, the net's floor, and not mmWave's) and under 8 % of the walls are
+    taken."""
+    rays = CAM.pixel_rays()
+    t, which = _trace(rays)
+    truth = (t * rays[..., 2]).astype(np.float32)
+    inp = FusionInputs(np.full((H, W), np.nan, np.float32), np.zeros((H, W), np.float32),
+                       np.full((H, W, 3), 150, np.uint8), truth * np.float32(1.3), "metric", _samples(),
+                       CAM, up=UP)
+    on = fuse_depth(inp, {"dark_walls": False}).fused
+    off = fuse_depth(inp, {"dark_walls": False, "lit_ceiling": False}).fused
+    ceiling, floor, wall = which == 1, which == 0, which == 2
+    taken = (on.source == SOURCE["plane"]) & (off.source != SOURCE["plane"])
+    assert np.mean(taken[ceiling]) > 0.7
+    assert np.mean(np.abs(on.depth - truth)[taken & ceiling] < 0.02) > 0.98
+    assert abs_rel(on.depth[ceiling], truth[ceiling]) < 0.5 * abs_rel(off.depth[ceiling], truth[ceiling])
+    assert np.array_equal(on.depth[floor], off.depth[floor], equal_nan=True)
+    assert np.mean(taken[wall]) < 0.08
+
+
 def test_no_levels_without_up_or_in_the_light():
     smp = _samples()
     rays = CAM.pixel_rays().astype(np.float32)
     mm = np.full((H, W), 3.0, np.float32)
     assert dark_levels(smp, rays, None, mm, np.zeros((H, W)), 4.0, 0.15, 0.1) == []
     assert dark_levels(smp, rays, UP, mm, np.ones((H, W)), 4.0, 0.15, 0.1) == []
+    lit = dark_levels(smp, rays, UP, mm, np.ones((H, W)), 4.0, 0.15, 0.1, lit_ceiling=True)
+    assert [round(f.height_m, 1) for f in lit] == [-CEIL_Y]  # the ceiling only
 
 
 def test_dark_walls_are_the_room_walls():

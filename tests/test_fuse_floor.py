@@ -122,8 +122,8 @@ def test_fused_floor_fixes_the_near_floor_returns():
     inp = dataclasses.replace(inp, up=UP)
     floor = _floor_pixels(oid)
     det = fuse_depth(inp)
-    off = fuse_depth(inp, {"floor_plane": False})
-    bare = fuse_depth(inp, {"floor_plane": False, "lobe_beams": 0.0})
+    off = fuse_depth(inp, {"floor_plane": False, "lit_ceiling": False})
+    bare = fuse_depth(inp, {"floor_plane": False, "lit_ceiling": False, "lobe_beams": 0.0})
 
     def err_of(d):
         return np.mean(np.abs(d.fused.depth[floor] - depth[floor]) / depth[floor])
@@ -133,7 +133,7 @@ def test_fused_floor_fixes_the_near_floor_returns():
     assert err_of(off) > err
     assert err_of(bare) > 0.035, err_of(bare)
     assert np.mean(det.fused.source[floor] == SOURCE["plane"]) > 0.8
-    # no up: no floor, the same map as with the option off
+    # no up: no floor (nor ceiling), the same map as with the options off
     no_up = fuse_depth(dataclasses.replace(inp, up=None))
     np.testing.assert_array_equal(no_up.fused.depth, off.fused.depth)
 
@@ -159,3 +159,39 @@ def test_floor_under_a_rolled_and_pitched_head():
     assert np.mean(fl.mask[oid == 1]) > 0.8
     rel = np.abs(fl.depth_m[fl.mask] - depth[fl.mask]) / depth[fl.mask]
     assert np.percentile(rel, 95) < 0.01
+
+
+def _heights(rng, floor_m, n_floor, n_short, short_lo_m):
+    """Return heights [m] below the camera: ``n_floor`` on the floor (1 cm noise) and
+    ``n_short`` reading short, spread uniformly from ``short_lo_m`` down to 5 cm above
+    the floor (legs in the floor's beams)."""
+    return np.concatenate([floor_m + 0.01 * rng.standard_normal(n_floor),
+                           rng.uniform(short_lo_m, floor_m - 0.05, n_short)])
+
+
+def test_floor_height_when_most_of_the_floor_region_reads_short():
+    """With 85 % of the floor region's returns short (chair and table legs under and
+    between a table, as in `conference-room`), its 75 % quantile lies over 5 cm above the
+    floor; the farthest layer of the returns, beyond it by more than a floor-seeing
+    tolerance, is taken: within 2 cm of 1.5 m."""
+    from mmfusion.fuse.floor import HEIGHT_QUANTILE, floor_height
+
+    rng = np.random.default_rng(3)
+    y = _heights(rng, 1.5, 45, 255, 1.0)
+    assert 1.5 - np.percentile(y, HEIGHT_QUANTILE) > 0.05  # the quantile alone is off
+    assert abs(floor_height(y, y) - 1.5) < 0.02
+
+
+def test_floor_height_keeps_the_quantile_on_a_clean_floor_and_past_another_level():
+    """With a quarter of the returns short the quantile is the floor (within 1.5 cm) and
+    is kept as it is; a layer of returns 0.4 m farther (a lower floor seen through a
+    glass balustrade, beyond 10 %) does not replace it."""
+    from mmfusion.fuse.floor import HEIGHT_QUANTILE, floor_height
+
+    rng = np.random.default_rng(4)
+    y = _heights(rng, 1.5, 150, 50, 1.0)
+    q = float(np.percentile(y, HEIGHT_QUANTILE))
+    assert abs(q - 1.5) < 0.015
+    assert floor_height(y, y) == q
+    lower = 1.9 + 0.01 * rng.standard_normal(200)
+    assert floor_height(y, np.concatenate([y, lower])) == q

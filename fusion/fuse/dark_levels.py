@@ -23,6 +23,12 @@ horizontal planes (the headset knows up), and mmWave's returns give their height
    pieces of at least :data:`~mmfusion.fuse.floor.MIN_PIECE` of the image.
 
 No image edges bound it (there are none in the dark): the mmWave map's agreement does.
+
+3. With ``lit_ceiling`` the ceiling is found so on lit pixels too. The net draws a lit
+   floor (:mod:`mmfusion.fuse.floor`), but a ceiling seen from below is a bare, evenly
+   lit plane with little for a monocular net to scale, and mmWave's returns on it are
+   as good lit as dark; a wall's pixels, whose rays meet the ceiling's plane beyond the
+   wall, are left out by the map's agreement as in the dark.
 """
 
 from __future__ import annotations
@@ -31,32 +37,14 @@ import numpy as np
 
 from mmfusion.fuse.align import DepthSamples
 from mmfusion.fuse.floor import (
-    HEIGHT_QUANTILE,
-    MIN_DROP_M,
-    MIN_RETURNS,
     Floor,
     big_pieces,
-    farthest_layer,
     grown,
+    level_height,
     level_support,
     sees_level,
 )
 from mmfusion.fuse.planes import plane_depth
-
-
-def level_height(y_k: np.ndarray) -> float | None:
-    """The height [m] of the farthest horizontal layer of returns at distances ``y_k``
-    [m] from the camera's height, measured away from it (step 1 of the module
-    docstring); None with fewer than :data:`~mmfusion.fuse.floor.MIN_RETURNS` beyond
-    :data:`~mmfusion.fuse.floor.MIN_DROP_M` or around the layer."""
-    yc = y_k[y_k > MIN_DROP_M]
-    if yc.size < MIN_RETURNS:
-        return None
-    h0 = farthest_layer(yc)
-    near = yc[np.abs(yc - h0) < max(0.05, 0.05 * h0)]
-    if near.size < MIN_RETURNS:
-        return None
-    return float(np.percentile(near, HEIGHT_QUANTILE))
 
 
 def dark_region(on: np.ndarray, dp: np.ndarray, mm: np.ndarray, support: np.ndarray,
@@ -74,26 +62,31 @@ def dark_region(on: np.ndarray, dp: np.ndarray, mm: np.ndarray, support: np.ndar
 
 
 def dark_levels(samples: DepthSamples, rays: np.ndarray, up, mm: np.ndarray, lit: np.ndarray,
-                beam_r: float, tol_m: float, tol_rel: float) -> list[Floor]:
+                beam_r: float, tol_m: float, tol_rel: float, lit_ceiling: bool = False) -> list[Floor]:
     """The floor and the ceiling on the dark pixels (module docstring), each a
     :class:`~mmfusion.fuse.floor.Floor` (``height_m`` its distance from the camera's
     height [m]); from the returns, the unit pixel rays ``[H, W, 3]``, up (camera frame),
     the mmWave map ``[H, W]`` [m], the lit map ``[H, W]`` in [0, 1] and the footprint
-    radius ``beam_r`` [px]. Empty without up, returns or dark pixels."""
+    radius ``beam_r`` [px]. With ``lit_ceiling`` the ceiling is taken on every pixel,
+    lit or dark (step 3 of the module docstring). Empty without up or returns, and
+    without dark pixels unless ``lit_ceiling``."""
     dark = lit < 0.5
-    if up is None or samples.k == 0 or not dark.any():
+    if up is None or samples.k == 0 or not (dark.any() or lit_ceiling):
         return []
     u = np.asarray(up, dtype=np.float64)
     u /= np.linalg.norm(u)
     out = []
-    for away in (-u, u):  # down to the floor, up to the ceiling
+    ceiling_on = np.ones_like(dark) if lit_ceiling else dark
+    for away, where in ((-u, dark), (u, ceiling_on)):  # down to the floor, up to the ceiling
+        if not where.any():
+            continue
         y_k = samples.points_m @ away
         h = level_height(y_k)
         if h is None:
             continue
         sees = sees_level(y_k, h)
         dp = plane_depth(rays, away, h, min_cos=1e-3)  # the plane away . X = h
-        mask = dark_region(dark & np.isfinite(dp), dp, mm, level_support(samples, sees, dark.shape, beam_r),
+        mask = dark_region(where & np.isfinite(dp), dp, mm, level_support(samples, sees, dark.shape, beam_r),
                            tol_m, tol_rel)
         if mask.any():
             out.append(Floor(mask, np.where(mask, dp, np.nan).astype(np.float32), h,

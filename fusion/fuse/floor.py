@@ -18,7 +18,12 @@ the returns inside the net's floor region is the floor's height.
    of those lowest (above 0.9 x their 95th percentile: the lowest horizontal surface, not
    a table top); the region is the lit pixels within max(5 cm, 5 %) of h_net;
 3. the floor's height h = the :data:`HEIGHT_QUANTILE` quantile of the heights of the
-   mmWave returns inside that region (at least :data:`MIN_RETURNS`);
+   mmWave returns inside that region (at least :data:`MIN_RETURNS`), unless the
+   farthest layer of all the returns (:func:`level_height`) lies beyond it by more than
+   a floor-seeing return's tolerance (max(3 cm, 2 %)) and within 10 %: then more than a
+   quarter of the region's returns read short (furniture legs in the floor's beams) and
+   the quantile has been pulled up off the floor, so the layer's height is taken
+   (:func:`floor_height`);
 4. kept where a return that sees the floor (height within max(3 cm, 2 %) of h) lies
    within :data:`SUPPORT_BEAMS` footprint radii, in connected pieces of at least
    :data:`MIN_PIECE` of the image: the floor is where mmWave itself sees it;
@@ -122,10 +127,47 @@ def farthest_layer(y: np.ndarray) -> float:
     return float(np.median(y[y > 0.9 * np.percentile(y, 95)]))
 
 
+def level_height(y_k: np.ndarray) -> float | None:
+    """The height [m] of the farthest horizontal layer of returns at distances ``y_k``
+    [m] from the camera's height, measured away from it: a first height h0, the median
+    of those beyond 0.9 x their 95th percentile (:func:`farthest_layer`), then the
+    :data:`HEIGHT_QUANTILE` quantile of those within max(5 cm, 5 %) of h0; None with
+    fewer than :data:`MIN_RETURNS` beyond :data:`MIN_DROP_M` or around the layer."""
+    yc = y_k[y_k > MIN_DROP_M]
+    if yc.size < MIN_RETURNS:
+        return None
+    h0 = farthest_layer(yc)
+    near = yc[np.abs(yc - h0) < max(0.05, 0.05 * h0)]
+    if near.size < MIN_RETURNS:
+        return None
+    return float(np.percentile(near, HEIGHT_QUANTILE))
+
+
+LAYER_REL = 0.1
+"""The farthest layer of returns stands in for the floor region's quantile only within
+this share of it (farther, it is another level: a floor seen through glass, a stairwell)."""
+
+
+def floor_height(y_region: np.ndarray, y_all: np.ndarray) -> float:
+    """The floor's height [m] (step 3 of the module docstring) from the heights [m] of
+    the returns in the net's floor region ``y_region`` and of all returns ``y_all``."""
+    h = float(np.percentile(y_region, HEIGHT_QUANTILE))
+    layer = level_height(y_all)
+    if layer is not None and sees_tolerance(h) < layer - h < LAYER_REL * h:
+        return layer
+    return h
+
+
+def sees_tolerance(h: float) -> float:
+    """A return sees a horizontal plane at height ``h`` [m] within this [m]:
+    max(3 cm, 2 %)."""
+    return max(0.03, 0.02 * h)
+
+
 def sees_level(y_k: np.ndarray, h: float) -> np.ndarray:
     """``[K] bool``: the returns at heights ``y_k`` [m] within max(3 cm, 2 %) of a
     horizontal plane's height ``h`` [m] (the returns that see it)."""
-    return np.abs(y_k - h) < max(0.03, 0.02 * h)
+    return np.abs(y_k - h) < sees_tolerance(h)
 
 
 def level_support(samples: DepthSamples, sees: np.ndarray, shape: tuple[int, int],
@@ -175,7 +217,7 @@ def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
     inside = sample_image(region.astype(np.uint8), samples.uv) > 0
     if inside.sum() < MIN_RETURNS:
         return None
-    h = float(np.percentile(y_k[inside], HEIGHT_QUANTILE))
+    h = floor_height(y_k[inside], y_k)
     if not h > MIN_DROP_M:  # the returns there do not lie below the camera: no floor
         return None
     sees = sees_level(y_k, h)

@@ -58,14 +58,17 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
 
 6. The floor (:mod:`mmfusion.fuse.floor`, when up is known): the net's lowest horizontal
    surface where the image is lit, at the height an upper quantile of mmWave's returns
-   there gives (returns that read too near lie above the floor), kept where mmWave sees
+   there gives (returns that read too near lie above the floor; mmWave's farthest layer
+   of returns when that lies beyond the quantile by more than a floor-seeing
+   tolerance), kept where mmWave sees
    the floor within two footprints and grown from there up to the image's edges where
    the aligned net sees nothing in front of the plane (``floor_grow``, tolerance
    ``plane_rel_tol``); off panes. It joins the ``plane`` source.
 6b. In the dark (``dark_levels``, :mod:`mmfusion.fuse.dark_levels`): the floor and the
    ceiling at the heights mmWave's farthest horizontal layers of returns give, kept on
    the dark pixels where mmWave sees them and its map agrees with the plane (within
-   ``transparent_m`` and ``transparent_rel``); off panes and the lit floor.
+   ``transparent_m`` and ``transparent_rel``); off panes and the lit floor. With
+   ``lit_ceiling`` the ceiling so on lit pixels too.
 6c. In the dark (``dark_walls``, :mod:`mmfusion.fuse.dark_walls`), when no pane was
    found: the walls, upright planes through lines of returns at every height, grown
    as the dark floor is; off everything found before.
@@ -150,6 +153,7 @@ FUSED_DEFAULTS: dict = {
     "dark_walls": True,
     "lit_context": LIT_CONTEXT,
     "lobe_beams": 2.0,
+    "lit_ceiling": True,
 }
 """Options of the ``fused`` fuser (see the module docstring; docs/fusion.md)."""
 
@@ -184,6 +188,7 @@ FUSED_HELP: dict[str, str] = {
     "colour_guide": "steps 2, 4: the guided filters follow the colour image (else its luma)",
     "lit_context": "step 5: lit regions under this share of the image count as dark (0: off)",
     "lobe_beams": "step 2: a nearer surface's returns within this many footprint radii leave it (0: off)",
+    "lit_ceiling": "step 6b: the ceiling from mmWave alone on lit pixels too",
 }
 """One line per option of :data:`FUSED_DEFAULTS` (``mmfusion plugins``)."""
 
@@ -370,7 +375,7 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     if o["dark_levels"] and inputs.camera is not None:  # step 6b, on the second core
         levels = _worker().submit(  # queued after the mmWave map, so it is there
             lambda: dark_levels(smp, _pixel_rays(inputs.camera), inputs.up, mm_job.result()[0], lit,
-                                beam_r, o["transparent_m"], o["transparent_rel"]))
+                                beam_r, o["transparent_m"], o["transparent_rel"], o["lit_ceiling"]))
 
     # 2. local scale from the residual log ratios, two passes
     a_k = sample_image(aligned, smp.uv)
