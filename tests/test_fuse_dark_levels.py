@@ -10,12 +10,15 @@ range nearer along the beam), as grazing beams do.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from mmfusion.fuse.align import align_ranges
 from mmfusion.fuse.dark_levels import dark_levels
 from mmfusion.fuse.floor import level_height
 from mmfusion.fuse.fused import SOURCE, fuse_depth
+from mmfusion.fuse.planes import within_px
 from mmfusion.fusion_types import FusionInputs
 from mmfusion.metrics import abs_rel
 from mmfusion.world.camera import Camera
@@ -93,7 +96,8 @@ def test_lit_ceiling_takes_the_ceiling_and_leaves_the_floor_to_the_net():
     """Lights on, with ``lit_ceiling``: over 70 % of the ceiling's pixels are its plane,
     98 % of them within 2 cm, where a net off by 30 % had them; the floor is what it is
     without (step 6, the net's floor, and not mmWave's) and under 8 % of the walls are
-    taken."""
+    taken. Where the net sees a surface at 0.4 of the ceiling's depth, the plane is
+    vetoed, and kept elsewhere."""
     rays = CAM.pixel_rays()
     t, which = _trace(rays)
     truth = (t * rays[..., 2]).astype(np.float32)
@@ -109,6 +113,17 @@ def test_lit_ceiling_takes_the_ceiling_and_leaves_the_floor_to_the_net():
     assert abs_rel(on.depth[ceiling], truth[ceiling]) < 0.5 * abs_rel(off.depth[ceiling], truth[ceiling])
     assert np.array_equal(on.depth[floor], off.depth[floor], equal_nan=True)
     assert np.mean(taken[wall]) < 0.08
+    # where the lit net sees a surface at under half the plane's depth (a pane no step
+    # found, seen through to a room whose ceiling the plane overshoots), no plane
+    patch = np.zeros((H, W), bool)
+    patch[5:40, 100:220] = True
+    patch &= ceiling & taken
+    net = truth * np.float32(1.3)
+    net[patch] = 0.4 * truth[patch]
+    vetoed = fuse_depth(dataclasses.replace(inp, net_depth=net), {"dark_walls": False}).fused
+    assert patch.sum() > 1000
+    assert not np.any(vetoed.source[patch] == SOURCE["plane"])
+    assert np.mean(vetoed.source[ceiling & taken & ~within_px(patch, 3)] == SOURCE["plane"]) > 0.95
 
 
 def test_no_levels_without_up_or_in_the_light():

@@ -28,7 +28,10 @@ No image edges bound it (there are none in the dark): the mmWave map's agreement
    floor (:mod:`mmfusion.fuse.floor`), but a ceiling seen from below is a bare, evenly
    lit plane with little for a monocular net to scale, and mmWave's returns on it are
    as good lit as dark; a wall's pixels, whose rays meet the ceiling's plane beyond the
-   wall, are left out by the map's agreement as in the dark.
+   wall, are left out by the map's agreement as in the dark. The lit net vetoes the
+   plane where it sees a surface nearer than (1 - ``dark_veto_rel``) times the plane's
+   depth, as it vetoes a dark pane: beyond a pane that no step found the plane runs on
+   far past what the net sees through it.
 """
 
 from __future__ import annotations
@@ -62,22 +65,24 @@ def dark_region(on: np.ndarray, dp: np.ndarray, mm: np.ndarray, support: np.ndar
 
 
 def dark_levels(samples: DepthSamples, rays: np.ndarray, up, mm: np.ndarray, lit: np.ndarray,
-                beam_r: float, tol_m: float, tol_rel: float, lit_ceiling: bool = False) -> list[Floor]:
+                beam_r: float, tol_m: float, tol_rel: float, lit_ceiling: bool = False,
+                lit_veto: np.ndarray | None = None) -> list[Floor]:
     """The floor and the ceiling on the dark pixels (module docstring), each a
     :class:`~mmfusion.fuse.floor.Floor` (``height_m`` its distance from the camera's
     height [m]); from the returns, the unit pixel rays ``[H, W, 3]``, up (camera frame),
     the mmWave map ``[H, W]`` [m], the lit map ``[H, W]`` in [0, 1] and the footprint
     radius ``beam_r`` [px]. With ``lit_ceiling`` the ceiling is taken on every pixel,
-    lit or dark (step 3 of the module docstring). Empty without up or returns, and
-    without dark pixels unless ``lit_ceiling``."""
+    lit or dark, except the lit pixels where ``lit_veto`` (``[H, W]`` [m], the lit
+    net's veto depth) is nearer than the plane (step 3 of the module docstring). Empty
+    without up or returns, and without dark pixels unless ``lit_ceiling``."""
     dark = lit < 0.5
     if up is None or samples.k == 0 or not (dark.any() or lit_ceiling):
         return []
     u = np.asarray(up, dtype=np.float64)
     u /= np.linalg.norm(u)
     out = []
-    ceiling_on = np.ones_like(dark) if lit_ceiling else dark
-    for away, where in ((-u, dark), (u, ceiling_on)):  # down to the floor, up to the ceiling
+    for away, lit_too in ((-u, False), (u, lit_ceiling)):  # down to the floor, up to the ceiling
+        where = np.ones_like(dark) if lit_too else dark
         if not where.any():
             continue
         y_k = samples.points_m @ away
@@ -86,6 +91,9 @@ def dark_levels(samples: DepthSamples, rays: np.ndarray, up, mm: np.ndarray, lit
             continue
         sees = sees_level(y_k, h)
         dp = plane_depth(rays, away, h, min_cos=1e-3)  # the plane away . X = h
+        if lit_too and lit_veto is not None:  # the lit net sees something clearly nearer
+            with np.errstate(invalid="ignore"):
+                where = where & ~(~dark & (lit_veto < dp))
         mask = dark_region(where & np.isfinite(dp), dp, mm, level_support(samples, sees, dark.shape, beam_r),
                            tol_m, tol_rel)
         if mask.any():

@@ -372,10 +372,12 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
             lambda: floor_plane(aligned, _pixel_rays(inputs.camera), inputs.up, lit, smp, beam_r,
                                 edges() if o["floor_grow"] else None, o["plane_rel_tol"]))
     levels = None
+    # the net's veto depth: it vetoes a plane that it sees clearly in front of
+    veto = aligned / np.float32(1.0 - o["dark_veto_rel"])
     if o["dark_levels"] and inputs.camera is not None:  # step 6b, on the second core
         levels = _worker().submit(  # queued after the mmWave map, so it is there
             lambda: dark_levels(smp, _pixel_rays(inputs.camera), inputs.up, mm_job.result()[0], lit,
-                                beam_r, o["transparent_m"], o["transparent_rel"], o["lit_ceiling"]))
+                                beam_r, o["transparent_m"], o["transparent_rel"], o["lit_ceiling"], veto))
 
     # 2. local scale from the residual log ratios, two passes
     a_k = sample_image(aligned, smp.uv)
@@ -459,7 +461,6 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     if o["dark_panes"]:
         dark_seed = okk & (conf >= o["seed_confidence"]) & (sample_image(lit, smp.uv) < 0.5)
         pane_seed = pane_seed | dark_seed
-        veto = aligned / np.float32(1.0 - o["dark_veto_rel"])
         net_far_ref = np.where(lit_p < 0.5, veto, net_far_ref).astype(np.float32)
     known: list[tuple[np.ndarray, float]] = []  # the planes of the panes found head-on
     if o["planes"] and inputs.camera is not None and np.any(pane_seed):
