@@ -195,3 +195,78 @@ def test_floor_height_keeps_the_quantile_on_a_clean_floor_and_past_another_level
     assert floor_height(y, y) == q
     lower = 1.9 + 0.01 * rng.standard_normal(200)
     assert floor_height(y, np.concatenate([y, lower])) == q
+
+
+def _halo_net(depth, oid, px=12, factor=0.85):
+    """The net's depth with the floor within ``px`` of the box and the table read
+    ``factor`` of its depth (a low-resolution net blurs the furniture into the floor
+    around it: nearer than the plane by more than step 6's 5 %), that band, and the
+    band's pixels 4 px or more from any other surface (the image's edges and the colour
+    blur of 2 px lie within that)."""
+    import cv2
+
+    things = ((oid >= 2) * 255).astype(np.uint8)
+    near = cv2.dilate(things, np.ones((2 * px + 1, 2 * px + 1), np.uint8)) > 0
+    halo = near & _floor_pixels(oid)
+    inner = halo & (cv2.distanceTransform(halo.astype(np.uint8), cv2.DIST_L2, 5) >= 4)
+    return np.where(halo, factor * depth, depth).astype(np.float32), halo, inner
+
+
+def test_floor_grows_over_the_nets_halo_by_the_floors_colour():
+    """Around the box and the table the net reads the floor 15 % near: step 6 alone keeps
+    under a third of that band; grown on over the floor's colour (``colour_rel`` 0.2) it
+    covers over 90 % of the band away from other surfaces at the plane's depth (within
+    2 % of the truth), marked ``by_colour``, and takes no pixel of the box or the table
+    (other colours, and far nearer than the plane)."""
+    from mmfusion.fuse.planes import image_edges
+    from mmfusion.fuse.spread import gray01
+
+    depth, oid = _room_with_table()
+    smp, _ = _contaminated(depth, oid, share=0.2)
+    net, halo, inner = _halo_net(depth, oid)
+    lit = np.ones((H, W), np.float32)
+    rays = CAM.pixel_rays().astype(np.float32)
+    rgb = _rgb(oid)
+    edges = image_edges(gray01(rgb), lit)
+    plain = floor_plane(net, rays, UP, lit, smp, 4.0, edges, 0.05)
+    col = floor_plane(net, rays, UP, lit, smp, 4.0, edges, 0.05, rgb, 0.2)
+    assert plain is not None and col is not None and plain.by_colour is None
+    assert np.mean(plain.mask[halo]) < 1 / 3, np.mean(plain.mask[halo])
+    assert np.mean(col.mask[inner]) > 0.9, np.mean(col.mask[inner])
+    assert np.all(col.by_colour == (col.mask & ~plain.mask))
+    assert not col.mask[oid >= 2].any()
+    rel = np.abs(col.depth_m[halo & col.mask] - depth[halo & col.mask]) / depth[halo & col.mask]
+    assert np.percentile(rel, 99) < 0.02
+    # a net 30 % near there is beyond colour_rel: the band stays out
+    far_off, _, _ = _halo_net(depth, oid, factor=0.7)
+    assert np.mean(floor_plane(far_off, rays, UP, lit, smp, 4.0, edges, 0.05, rgb, 0.2).mask[halo]) < 1 / 3
+
+
+def test_fused_floor_by_colour_stops_where_mmwave_sees_nearer():
+    """The fused map takes the floor's colour band as ``plane`` where mmWave sees the
+    floor (over 80 % of it away from other surfaces, AbsRel under 2 % there; with
+    ``floor_colour`` 0 under a third), but not where every beam over the band
+    returns a surface at 0.4 of the floor's range, nearer than anything the net sees
+    within the beams' leak radius (a pane standing on the floor, which looks like the
+    floor): there under 10 % of the band is plane and its median depth under 0.7 of the
+    floor's."""
+    depth, oid = _room_with_table()
+    smp, _ = _contaminated(depth, oid, share=0.2)
+    net, halo, inner = _halo_net(depth, oid)
+    inp = dataclasses.replace(_inputs(net, _rgb(oid), smp), up=UP)
+    det = fuse_depth(inp)
+    on_band = det.fused.source[inner] == SOURCE["plane"]
+    assert np.mean(on_band) > 0.8, np.mean(on_band)
+    rel = np.abs(det.fused.depth[inner] - depth[inner]) / depth[inner]
+    assert np.mean(rel) < 0.02, np.mean(rel)
+    off = fuse_depth(inp, {"floor_colour": 0.0})
+    assert np.mean(off.fused.source[inner] == SOURCE["plane"]) < 1 / 3
+    # a pane on the band: its beams return 0.6 of the floor's depth
+    j = smp.uv[:, 0].astype(int)
+    i = smp.uv[:, 1].astype(int)
+    pane = halo[i, j]
+    rho = np.where(pane, 0.4 * smp.range_m, smp.range_m)
+    seen = align_ranges(rho, smp.directions, np.zeros(3), CAM, np.full(smp.k, 0.9))
+    with_pane = fuse_depth(dataclasses.replace(inp, samples=seen))
+    assert np.mean(with_pane.fused.source[inner] == SOURCE["plane"]) < 0.1
+    assert np.median(with_pane.fused.depth[inner] / depth[inner]) < 0.7

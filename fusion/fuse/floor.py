@@ -33,7 +33,15 @@ the returns inside the net's floor region is the floor's height.
    least (1 - ``rel_tol``) times the plane's): the floor goes on wherever nothing stands
    on it, up to the edges the camera sees (a chair's legs, the foot of a wall). The
    support of step 4 only seeds it: a grazing floor's beams that read too near leave
-   floor without a floor-seeing return (:func:`grow_floor`).
+   floor without a floor-seeing return (:func:`grow_floor`);
+7. with the image given, grown on over the connected lit pixels off the image's edges
+   that have the floor's own colour, where the net is within ``colour_rel`` (0.2) of
+   the plane (:func:`grow_by_colour`): a net at 160x90 blurs the chairs and the table
+   into the floor around and between them, a band where it reads nearer than the plane
+   by more than step 6's tolerance; the camera sees the floor's colour there. Those
+   pixels are kept apart (:attr:`Floor.by_colour`): the fuser drops the ones where
+   mmWave sees a surface nearer than the net (a pane standing on the floor looks like
+   the floor too).
 """
 
 from __future__ import annotations
@@ -64,6 +72,16 @@ MIN_PIECE = 0.005
 """Smallest connected piece of floor kept [share of the image's pixels]."""
 
 
+COLOUR_K2 = 2.0
+"""A pixel has the floor's colour when its squared Mahalanobis distance to the colours
+of the floor found so far (CIELAB of the image blurred by :data:`COLOUR_BLUR_PX`, their
+mean and covariance) is below this: the core of the floor's own colours (for a Gaussian
+spread in three channels, the 43 % nearest its mean)."""
+COLOUR_BLUR_PX = 2.0
+"""Std of the Gaussian blur [px] that evens out the image's noise (a path-traced or a
+dim camera frame) before the floor's colours are compared."""
+
+
 @dataclass(frozen=True)
 class Floor:
     """The floor found in one frame: ``mask`` and ``depth_m`` ``[H, W]`` (camera z [m],
@@ -74,6 +92,9 @@ class Floor:
     depth_m: np.ndarray
     height_m: float
     confidence: float
+    by_colour: np.ndarray | None = None
+    """``[H, W] bool``, the part of ``mask`` that only the floor's colour added (step 7
+    of the module docstring), or None."""
 
 
 def normals(points: np.ndarray, step: int = NORMAL_STEP_PX) -> np.ndarray:
@@ -108,6 +129,34 @@ def grow_floor(seed: np.ndarray, plane_z: np.ndarray, aligned: np.ndarray, lit: 
     with np.errstate(invalid="ignore"):
         cand = (lit >= 0.5) & ~edges & np.isfinite(plane_z) & (aligned >= (1.0 - rel_tol) * plane_z)
     return grown(seed, cand)
+
+
+def grow_by_colour(floor: np.ndarray, plane_z: np.ndarray, aligned: np.ndarray, lit: np.ndarray,
+                   edges: np.ndarray, image: np.ndarray, rel: float) -> np.ndarray:
+    """``[H, W] bool``: the pixels that step 7 of the module docstring adds to ``floor``
+    (``[H, W] bool``, the floor grown so far): in the 4-connected components of the lit
+    pixels off ``edges`` with the floor's colour (:func:`colour_distance2` below
+    :data:`COLOUR_K2`) where ``aligned`` >= (1 - ``rel``) x ``plane_z`` that hold a pixel
+    of ``floor``, and not in it. ``image`` ``[H, W, 3] uint8`` RGB; depths [m]."""
+    d2 = colour_distance2(image, floor)
+    with np.errstate(invalid="ignore"):
+        cand = ((lit >= 0.5) & ~edges & np.isfinite(plane_z) & (d2 < COLOUR_K2)
+                & (aligned >= (1.0 - rel) * plane_z))
+    return grown(floor, cand) & ~floor
+
+
+def colour_distance2(image: np.ndarray, region: np.ndarray) -> np.ndarray:
+    """``[H, W] float32``: each pixel's squared Mahalanobis distance to the colours of
+    ``region`` (``[H, W] bool``, at least one pixel) in CIELAB (OpenCV's 8-bit scaling)
+    of ``image`` (``[H, W, 3] uint8`` RGB) blurred by :data:`COLOUR_BLUR_PX`; the
+    covariance gets one level squared on its diagonal, so a flat colour still has a
+    spread."""
+    blur = cv2.GaussianBlur(np.ascontiguousarray(image, dtype=np.uint8), (0, 0), COLOUR_BLUR_PX)
+    lab = cv2.cvtColor(blur, cv2.COLOR_RGB2LAB).astype(np.float32)
+    f = lab[region]
+    cov = np.cov(f.T) + np.eye(3) if len(f) > 1 else np.eye(3)
+    d = lab - f.mean(0)
+    return np.einsum("...i,ij,...j->...", d, np.linalg.inv(cov).astype(np.float32), d)
 
 
 def grown(seed: np.ndarray, cand: np.ndarray) -> np.ndarray:
@@ -190,12 +239,14 @@ def big_pieces(mask: np.ndarray) -> np.ndarray:
 
 def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
                 samples: DepthSamples, beam_r: float, edges: np.ndarray | None = None,
-                rel_tol: float = 0.05) -> Floor | None:
+                rel_tol: float = 0.05, image: np.ndarray | None = None,
+                colour_rel: float = 0.0) -> Floor | None:
     """The floor (module docstring) from the aligned net depth ``[H, W]`` [m], the unit
     pixel rays ``[H, W, 3]``, up (camera frame), the lit map ``[H, W]`` in [0, 1] and the
     mmWave returns; None when there is none (no up, too few floor pixels or returns).
     With ``edges`` (``[H, W] bool`` image edges) the floor is grown up to them (step 6,
-    tolerance ``rel_tol``)."""
+    tolerance ``rel_tol``), and with ``image`` (``[H, W, 3] uint8``) and ``colour_rel`` > 0
+    on over the floor's colour (step 7)."""
     if up is None or samples.k == 0:
         return None
     u = np.asarray(up, dtype=np.float64)
@@ -225,7 +276,11 @@ def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
     mask = big_pieces(region & level_support(samples, sees, region.shape, beam_r) & np.isfinite(depth))
     if not mask.any():
         return None
+    by_colour = None
     if edges is not None:
         mask = grow_floor(mask, depth, aligned, lit, edges, rel_tol)
+        if image is not None and colour_rel > 0:
+            by_colour = grow_by_colour(mask, depth, aligned, lit, edges, image, colour_rel)
+            mask = mask | by_colour
     return Floor(mask, np.where(mask, depth, np.nan).astype(np.float32), h,
-                 float(np.mean(samples.confidence[sees])))
+                 float(np.mean(samples.confidence[sees])), by_colour)

@@ -63,7 +63,9 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
    tolerance), kept where mmWave sees
    the floor within two footprints and grown from there up to the image's edges where
    the aligned net sees nothing in front of the plane (``floor_grow``, tolerance
-   ``plane_rel_tol``); off panes. It joins the ``plane`` source.
+   ``plane_rel_tol``), and on over the floor's own colour where the net is within
+   ``floor_colour`` of the plane and mmWave sees nothing nearer; off panes. It joins
+   the ``plane`` source.
 6b. In the dark (``dark_levels``, :mod:`mmfusion.fuse.dark_levels`): the floor and the
    ceiling at the heights mmWave's farthest horizontal layers of returns give, kept on
    the dark pixels where mmWave sees them and its map agrees with the plane (within
@@ -154,6 +156,7 @@ FUSED_DEFAULTS: dict = {
     "lit_context": LIT_CONTEXT,
     "lobe_beams": 2.0,
     "lit_ceiling": True,
+    "floor_colour": 0.2,
 }
 """Options of the ``fused`` fuser (see the module docstring; docs/fusion.md)."""
 
@@ -189,10 +192,11 @@ FUSED_HELP: dict[str, str] = {
     "lit_context": "step 5: lit regions under this share of the image count as dark (0: off)",
     "lobe_beams": "step 2: a nearer surface's returns within this many footprint radii leave it (0: off)",
     "lit_ceiling": "step 6b: the ceiling from mmWave alone on lit pixels too",
+    "floor_colour": "step 6: the floor grown over its own colour where the net is within this share (0: off)",
 }
 """One line per option of :data:`FUSED_DEFAULTS` (``mmfusion plugins``)."""
 
-ZERO_TURNS_OFF = frozenset({"lit_context", "lobe_beams", "seed_confidence"})
+ZERO_TURNS_OFF = frozenset({"lit_context", "lobe_beams", "seed_confidence", "floor_colour"})
 """The numeric options of :data:`FUSED_DEFAULTS` that 0 turns off (the others must be > 0)."""
 
 METRIC_MIN_SCALE = 0.5
@@ -370,7 +374,8 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     if o["floor_plane"] and inputs.camera is not None:  # step 6, on the second core
         floor = _worker().submit(
             lambda: floor_plane(aligned, _pixel_rays(inputs.camera), inputs.up, lit, smp, beam_r,
-                                edges() if o["floor_grow"] else None, o["plane_rel_tol"]))
+                                edges() if o["floor_grow"] else None, o["plane_rel_tol"], inputs.rgb,
+                                o["floor_colour"]))
     levels = None
     # the net's veto depth: it vetoes a plane that it sees clearly in front of
     veto = aligned / np.float32(1.0 - o["dark_veto_rel"])
@@ -507,6 +512,8 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     for fl in found:
         if fl is not None:
             on = fl.mask & ~plane
+            if fl.by_colour is not None:  # colour alone does not tell a pane on the floor
+                on &= ~(fl.by_colour & transparent)
             plane |= on
             plane_depth[on] = fl.depth_m[on]
             plane_conf[on] = fl.confidence
