@@ -270,3 +270,24 @@ def test_fused_floor_by_colour_stops_where_mmwave_sees_nearer():
     with_pane = fuse_depth(dataclasses.replace(inp, samples=seen))
     assert np.mean(with_pane.fused.source[inner] == SOURCE["plane"]) < 0.1
     assert np.median(with_pane.fused.depth[inner] / depth[inner]) < 0.7
+
+
+def test_colour_distance2_is_the_mahalanobis_distance():
+    """On a random image the per-channel sums equal scipy's Mahalanobis distance on the
+    blurred image's CIELAB (the covariance of the region plus one level squared on its
+    diagonal), to 1e-3 relative."""
+    import cv2
+    from scipy.spatial.distance import mahalanobis
+
+    from mmfusion.fuse.floor import COLOUR_BLUR_PX, colour_distance2
+
+    rng = np.random.default_rng(5)
+    img = rng.integers(0, 256, (40, 60, 3), dtype=np.uint8)
+    region = np.zeros((40, 60), bool)
+    region[5:25, 10:40] = True
+    at = rng.random((40, 60)) < 0.1
+    lab = cv2.cvtColor(cv2.GaussianBlur(img, (0, 0), COLOUR_BLUR_PX), cv2.COLOR_RGB2LAB).astype(np.float64)
+    f = lab[region]
+    vi = np.linalg.inv(np.cov(f.T) + np.eye(3))
+    want = np.array([mahalanobis(p, f.mean(0), vi) ** 2 for p in lab[at]])
+    np.testing.assert_allclose(colour_distance2(img, region, at), want, rtol=1e-3)

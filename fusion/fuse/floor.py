@@ -138,25 +138,38 @@ def grow_by_colour(floor: np.ndarray, plane_z: np.ndarray, aligned: np.ndarray, 
     pixels off ``edges`` with the floor's colour (:func:`colour_distance2` below
     :data:`COLOUR_K2`) where ``aligned`` >= (1 - ``rel``) x ``plane_z`` that hold a pixel
     of ``floor``, and not in it. ``image`` ``[H, W, 3] uint8`` RGB; depths [m]."""
-    d2 = colour_distance2(image, floor)
     with np.errstate(invalid="ignore"):
-        cand = ((lit >= 0.5) & ~edges & np.isfinite(plane_z) & (d2 < COLOUR_K2)
+        cand = ((lit >= 0.5) & ~edges & ~floor & np.isfinite(plane_z)
                 & (aligned >= (1.0 - rel) * plane_z))
+    if not cand.any():
+        return cand
+    cand[cand] = colour_distance2(image, floor, cand) < COLOUR_K2
     return grown(floor, cand) & ~floor
 
 
-def colour_distance2(image: np.ndarray, region: np.ndarray) -> np.ndarray:
-    """``[H, W] float32``: each pixel's squared Mahalanobis distance to the colours of
-    ``region`` (``[H, W] bool``, at least one pixel) in CIELAB (OpenCV's 8-bit scaling)
-    of ``image`` (``[H, W, 3] uint8`` RGB) blurred by :data:`COLOUR_BLUR_PX`; the
-    covariance gets one level squared on its diagonal, so a flat colour still has a
-    spread."""
+def colour_distance2(image: np.ndarray, region: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """``[N] float32``: the squared Mahalanobis distances of the ``N`` pixels of ``at``
+    (``[H, W] bool``) to the colours of ``region`` (``[H, W] bool``, at least one pixel),
+    in CIELAB (OpenCV's 8-bit scaling) of ``image`` (``[H, W, 3] uint8`` RGB) blurred by
+    :data:`COLOUR_BLUR_PX`. The covariance gets one level squared on its diagonal, so a
+    flat colour still has a spread."""
     blur = cv2.GaussianBlur(np.ascontiguousarray(image, dtype=np.uint8), (0, 0), COLOUR_BLUR_PX)
-    lab = cv2.cvtColor(blur, cv2.COLOR_RGB2LAB).astype(np.float32)
-    f = lab[region]
-    cov = np.cov(f.T) + np.eye(3) if len(f) > 1 else np.eye(3)
-    d = lab - f.mean(0)
-    return np.einsum("...i,ij,...j->...", d, np.linalg.inv(cov).astype(np.float32), d)
+    flat = blur.reshape(-1, 3)
+
+    def lab(mask):  # [3, n] float32 CIELAB of the pixels of mask, a row per channel
+        px = flat[np.flatnonzero(mask)][None]
+        return np.ascontiguousarray(cv2.cvtColor(px, cv2.COLOR_RGB2LAB)[0].T, dtype=np.float32)
+
+    f = lab(region)
+    cov = np.cov(f) + np.eye(3) if f.shape[1] > 1 else np.eye(3)
+    inv = np.linalg.inv(cov).astype(np.float32)
+    d = lab(at) - f.mean(1, keepdims=True)
+    out = np.zeros(d.shape[1], np.float32)
+    for i in range(3):
+        out += inv[i, i] * d[i] * d[i]
+        for j in range(i + 1, 3):
+            out += (2 * inv[i, j]) * d[i] * d[j]
+    return out
 
 
 def grown(seed: np.ndarray, cand: np.ndarray) -> np.ndarray:
