@@ -212,24 +212,29 @@ def _halo_net(depth, oid, px=12, factor=0.85):
     return np.where(halo, factor * depth, depth).astype(np.float32), halo, inner
 
 
+def _plain_and_coloured(net, smp, rgb):
+    """The lit floor grown up to the image's edges (step 6), and with the floor's colours
+    too (step 7, ``colour_rel`` 0.2), from the net depth, the returns and the image."""
+    from mmfusion.fuse.planes import image_edges
+    from mmfusion.fuse.spread import gray01
+
+    lit = np.ones((H, W), np.float32)
+    rays = CAM.pixel_rays().astype(np.float32)
+    edges = image_edges(gray01(rgb), lit)
+    return (floor_plane(net, rays, UP, lit, smp, 4.0, edges, 0.05),
+            floor_plane(net, rays, UP, lit, smp, 4.0, edges, 0.05, rgb, 0.2))
+
+
 def test_floor_grows_over_the_nets_halo_by_the_floors_colour():
     """Around the box and the table the net reads the floor 15 % near: step 6 alone keeps
     under a third of that band; grown on over the floor's colour (``colour_rel`` 0.2) it
     covers over 90 % of the band away from other surfaces at the plane's depth (within
     2 % of the truth), marked ``by_colour``, and takes no pixel of the box or the table
     (other colours, and far nearer than the plane)."""
-    from mmfusion.fuse.planes import image_edges
-    from mmfusion.fuse.spread import gray01
-
     depth, oid = _room_with_table()
     smp, _ = _contaminated(depth, oid, share=0.2)
     net, halo, inner = _halo_net(depth, oid)
-    lit = np.ones((H, W), np.float32)
-    rays = CAM.pixel_rays().astype(np.float32)
-    rgb = _rgb(oid)
-    edges = image_edges(gray01(rgb), lit)
-    plain = floor_plane(net, rays, UP, lit, smp, 4.0, edges, 0.05)
-    col = floor_plane(net, rays, UP, lit, smp, 4.0, edges, 0.05, rgb, 0.2)
+    plain, col = _plain_and_coloured(net, smp, _rgb(oid))
     assert plain is not None and col is not None and plain.by_colour is None
     assert np.mean(plain.mask[halo]) < 1 / 3, np.mean(plain.mask[halo])
     assert np.mean(col.mask[inner]) > 0.9, np.mean(col.mask[inner])
@@ -239,7 +244,7 @@ def test_floor_grows_over_the_nets_halo_by_the_floors_colour():
     assert np.percentile(rel, 99) < 0.02
     # a net 30 % near there is beyond colour_rel: the band stays out
     far_off, _, _ = _halo_net(depth, oid, factor=0.7)
-    assert np.mean(floor_plane(far_off, rays, UP, lit, smp, 4.0, edges, 0.05, rgb, 0.2).mask[halo]) < 1 / 3
+    assert np.mean(_plain_and_coloured(far_off, smp, _rgb(oid))[1].mask[halo]) < 1 / 3
 
 
 def test_fused_floor_by_colour_stops_where_mmwave_sees_nearer():
@@ -291,3 +296,30 @@ def test_colour_distance2_is_the_mahalanobis_distance():
     vi = np.linalg.inv(np.cov(f.T) + np.eye(3))
     want = np.array([mahalanobis(p, f.mean(0), vi) ** 2 for p in lab[at]])
     np.testing.assert_allclose(colour_distance2(img, region, at), want, rtol=1e-3)
+
+
+def test_floor_leaves_out_what_is_far_from_its_colour():
+    """A dark foot (a leg's base, 10 % nearer than the floor) that the net draws into the
+    floor: without the image the floor plane takes over half of it (the support of the
+    floor-seeing returns around it); with the floor's colours (``colour_rel`` 0.2) none
+    of it 3 px or more inside its border and under 15 % in all, and the floor away from
+    it keeps over 95 % of what it had."""
+    import cv2
+
+    depth, oid = _room_with_table()
+    foot = np.zeros((H, W), bool)
+    foot[140:160, 200:240] = True
+    assert np.all(oid[foot] == 1)
+    net = depth.astype(np.float32)  # the net sees the floor there
+    oid_img = np.where(foot, 3, oid)  # albedo 0.1: dark
+    truth = np.where(foot, 0.9 * depth, depth)
+    smp, _ = _contaminated(truth, np.where(foot, 4, oid), share=0.2)
+    plain, col = _plain_and_coloured(net, smp, _rgb(oid_img))
+    assert plain is not None and col is not None
+    assert np.mean(plain.mask[foot]) > 0.5, np.mean(plain.mask[foot])
+    # its border, blurred into the floor's colour by the 2 px blur, may stay
+    inner = foot & (cv2.distanceTransform(foot.astype(np.uint8), cv2.DIST_L2, 5) >= 3)
+    assert not col.mask[inner].any()
+    assert np.mean(col.mask[foot]) < 0.15, np.mean(col.mask[foot])
+    rest = plain.mask & ~foot
+    assert np.mean(col.mask[rest]) > 0.95, np.mean(col.mask[rest])

@@ -34,14 +34,16 @@ the returns inside the net's floor region is the floor's height.
    on it, up to the edges the camera sees (a chair's legs, the foot of a wall). The
    support of step 4 only seeds it: a grazing floor's beams that read too near leave
    floor without a floor-seeing return (:func:`grow_floor`);
-7. with the image given, grown on over the connected lit pixels off the image's edges
-   that have the floor's own colour, where the net is within ``colour_rel`` (0.2) of
-   the plane (:func:`grow_by_colour`): a net at 160x90 blurs the chairs and the table
+7. with the image given, the floor's own colour (:func:`colour_floor`): grown on over
+   the connected lit pixels off the image's edges that have it, where the net is within
+   ``colour_rel`` (0.2) of the plane: a net at 160x90 blurs the chairs and the table
    into the floor around and between them, a band where it reads nearer than the plane
    by more than step 6's tolerance; the camera sees the floor's colour there. Those
    pixels are kept apart (:attr:`Floor.by_colour`): the fuser drops the ones where
    mmWave sees a surface nearer than the net (a pane standing on the floor looks like
-   the floor too).
+   the floor too). And the pixels of the floor whose colour is far from it
+   (:data:`COLOUR_VETO_K2`) are dropped: something stands there that the net, too
+   coarse, drew into the floor (a table's or a chair's leg, a box's foot).
 """
 
 from __future__ import annotations
@@ -77,6 +79,10 @@ COLOUR_K2 = 2.0
 of the floor found so far (CIELAB of the image blurred by :data:`COLOUR_BLUR_PX`, their
 mean and covariance) is below this: the core of the floor's own colours (for a Gaussian
 spread in three channels, the 43 % nearest its mean)."""
+COLOUR_VETO_K2 = 9.0
+"""A pixel of the floor whose squared Mahalanobis distance to the floor's colours (as in
+:data:`COLOUR_K2`) is above this, 3 standard deviations (outside the 97 % nearest the
+mean of a Gaussian spread in three channels), is not the floor."""
 COLOUR_BLUR_PX = 2.0
 """Std of the Gaussian blur [px] that evens out the image's noise (a path-traced or a
 dim camera frame) before the floor's colours are compared."""
@@ -131,20 +137,23 @@ def grow_floor(seed: np.ndarray, plane_z: np.ndarray, aligned: np.ndarray, lit: 
     return grown(seed, cand)
 
 
-def grow_by_colour(floor: np.ndarray, plane_z: np.ndarray, aligned: np.ndarray, lit: np.ndarray,
-                   edges: np.ndarray, image: np.ndarray, rel: float) -> np.ndarray:
-    """``[H, W] bool``: the pixels that step 7 of the module docstring adds to ``floor``
-    (``[H, W] bool``, the floor grown so far): in the 4-connected components of the lit
-    pixels off ``edges`` with the floor's colour (:func:`colour_distance2` below
-    :data:`COLOUR_K2`) where ``aligned`` >= (1 - ``rel``) x ``plane_z`` that hold a pixel
-    of ``floor``, and not in it. ``image`` ``[H, W, 3] uint8`` RGB; depths [m]."""
+def colour_floor(floor: np.ndarray, plane_z: np.ndarray, aligned: np.ndarray, lit: np.ndarray,
+                 edges: np.ndarray, image: np.ndarray, rel: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(mask, by_colour)``, both ``[H, W] bool``: step 7 of the module docstring on
+    ``floor`` (``[H, W] bool``, the floor grown so far). ``by_colour``: the pixels, not
+    in ``floor``, of the 4-connected components that hold a pixel of it of the lit pixels
+    off ``edges`` with the floor's colour (:func:`colour_distance2` below
+    :data:`COLOUR_K2`) where ``aligned`` >= (1 - ``rel``) x ``plane_z``; ``mask``: ``floor``
+    and ``by_colour`` less the pixels beyond :data:`COLOUR_VETO_K2`. ``image`` ``[H, W, 3]
+    uint8`` RGB; depths [m]; the colours are those of ``floor``."""
     with np.errstate(invalid="ignore"):
         cand = ((lit >= 0.5) & ~edges & ~floor & np.isfinite(plane_z)
                 & (aligned >= (1.0 - rel) * plane_z))
-    if not cand.any():
-        return cand
-    cand[cand] = colour_distance2(image, floor, cand) < COLOUR_K2
-    return grown(floor, cand) & ~floor
+    at = cand | floor
+    d2 = np.full(floor.shape, np.inf, np.float32)
+    d2[at] = colour_distance2(image, floor, at)
+    by_colour = grown(floor, cand & (d2 < COLOUR_K2)) & ~floor
+    return (floor | by_colour) & (d2 <= COLOUR_VETO_K2), by_colour
 
 
 def colour_distance2(image: np.ndarray, region: np.ndarray, at: np.ndarray) -> np.ndarray:
@@ -259,7 +268,7 @@ def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
     mmWave returns; None when there is none (no up, too few floor pixels or returns).
     With ``edges`` (``[H, W] bool`` image edges) the floor is grown up to them (step 6,
     tolerance ``rel_tol``), and with ``image`` (``[H, W, 3] uint8``) and ``colour_rel`` > 0
-    on over the floor's colour (step 7)."""
+    on over the floor's colour and off what is far from it (step 7)."""
     if up is None or samples.k == 0:
         return None
     u = np.asarray(up, dtype=np.float64)
@@ -293,7 +302,6 @@ def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
     if edges is not None:
         mask = grow_floor(mask, depth, aligned, lit, edges, rel_tol)
         if image is not None and colour_rel > 0:
-            by_colour = grow_by_colour(mask, depth, aligned, lit, edges, image, colour_rel)
-            mask = mask | by_colour
+            mask, by_colour = colour_floor(mask, depth, aligned, lit, edges, image, colour_rel)
     return Floor(mask, np.where(mask, depth, np.nan).astype(np.float32), h,
                  float(np.mean(samples.confidence[sees])), by_colour)
