@@ -214,6 +214,9 @@ def test_bad_shapes():
         fuse_depth(_inputs(np.ones((10, 10)), _rgb(oid), smp))
     with pytest.raises(InputError, match="depth_net.kind"):
         global_ls(_inputs(depth, _rgb(oid), smp, "inverse"))
+    # a float image in [0, 1] would read as dark everywhere: refused, naming the field
+    with pytest.raises(InputError, match=r"fusion\.rgb.*uint8"):
+        fuse_depth(_inputs(depth, _rgb(oid) / np.float32(255.0), smp))
 
 
 def test_fused_options_zero_turns_off_only_where_documented():

@@ -266,6 +266,9 @@ def check_inputs(inputs) -> tuple[int, int]:
                          f"must be [H={h}, W={w}] like the mmWave map, got {np.shape(inputs.net_depth)}")
     if inputs.rgb is not None and np.shape(inputs.rgb) != (h, w, 3):
         raise InputError("fusion.rgb", f"must be [H={h}, W={w}, 3], got {np.shape(inputs.rgb)}")
+    if inputs.rgb is not None and np.asarray(inputs.rgb).dtype != np.uint8:
+        # luma, lit mask and colours read it as 0..255: a float image in [0, 1] would be dark
+        raise InputError("fusion.rgb", f"must be uint8 (0..255), got {np.asarray(inputs.rgb).dtype}")
     if inputs.camera is not None and (inputs.camera.height, inputs.camera.width) != (h, w):
         raise InputError("fusion.camera", f"is {inputs.camera.width}x{inputs.camera.height}, "
                          f"the maps are {w}x{h}")
