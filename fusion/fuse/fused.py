@@ -358,7 +358,8 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     wk = conf * w_edge
     s, t = fit_robust(x, target(smp.depth_m, kind), wk, o["huber_rel"], o["near_weight"],
                       kind == "relative-disparity")
-    if kind == "metric" and s < METRIC_MIN_SCALE and np.mean(sample_image(lit, smp.uv) >= 0.5) >= 0.5:
+    lit_k = sample_image(lit, smp.uv)  # the lit map at the returns
+    if kind == "metric" and s < METRIC_MIN_SCALE and np.mean(lit_k >= 0.5) >= 0.5:
         # the affine fit flattened a metric net onto a pane's returns: its own scale
         # (in the dark the net's shape is noise, and a flat fit vetoes nothing)
         s, t = fit_robust(x, smp.depth_m, wk, o["huber_rel"], o["near_weight"], shift=False)
@@ -409,7 +410,7 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
                       np.ones((kk, kk), np.uint8))
     a_min_k = sample_image(a_min, smp.uv)
     # only where the image is lit does the net's depth say anything about seeing through
-    confident = okk & (conf >= o["seed_confidence"]) & (sample_image(lit, smp.uv) >= 0.5)
+    confident = okk & (conf >= o["seed_confidence"]) & (lit_k >= 0.5)
 
     def seen_through(a_ref, rel):
         return confident & (a_ref - smp.depth_m > np.maximum(o["transparent_m"], rel * a_ref))
@@ -467,7 +468,7 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     # the net says what lies behind a pane only where a lit region gives it context
     lit_p = lit_with_context(lit, o["lit_context"]) if o["lit_context"] > 0 else lit
     if o["dark_panes"]:
-        dark_seed = okk & (conf >= o["seed_confidence"]) & (sample_image(lit, smp.uv) < 0.5)
+        dark_seed = okk & (conf >= o["seed_confidence"]) & (lit_k < 0.5)
         pane_seed = pane_seed | dark_seed
         net_far_ref = np.where(lit_p < 0.5, veto, net_far_ref).astype(np.float32)
     known: list[tuple[np.ndarray, float]] = []  # the planes of the panes found head-on
