@@ -323,3 +323,50 @@ def test_floor_leaves_out_what_is_far_from_its_colour():
     assert np.mean(col.mask[foot]) < 0.15, np.mean(col.mask[foot])
     rest = plain.mask & ~foot
     assert np.mean(col.mask[rest]) > 0.95, np.mean(col.mask[rest])
+
+
+def _pane_on_floor(rows, cols, ratio=0.5):
+    """The test room whose floor beams inside ``rows`` x ``cols`` (slices of the image)
+    return ``ratio`` of their range (a pane standing there, seen head-on by none), with
+    a net that sees the floor through it; ``(inputs, truth, patch)``: the truth is the
+    floor (the pane's depth does not matter to what is asserted), ``patch`` its pixels."""
+    depth, oid = _scene()
+    smp, _ = _contaminated(depth, oid, share=0.2)
+    patch = np.zeros((H, W), bool)
+    patch[rows, cols] = True
+    assert np.all(oid[patch] == 1)
+    i, j = smp.uv[:, 1].astype(int), smp.uv[:, 0].astype(int)
+    rho = np.where(patch[i, j], ratio * smp.range_m, smp.range_m)
+    seen = align_ranges(rho, smp.directions, np.zeros(3), CAM, np.full(smp.k, 0.9))
+    inp = dataclasses.replace(_inputs(depth.astype(np.float32), _rgb(oid), seen), up=UP)
+    return inp, depth, patch
+
+
+def test_fused_floor_leaves_out_the_floor_seen_through_a_pane_on_it():
+    """A pane stands on the floor (its beams return half the floor's range; the net sees
+    the floor through it, in depth and colour): with ``floor_panes`` under 10 % of the
+    patch is the floor plane and the fused depth there reads nearer, toward the pane
+    (median under 0.8 of the floor's); with it off over 90 % of the patch is the floor plane. The same
+    returns do not take the floor out where they stand nearer the image's bottom than
+    their leak window (a surface below the frame may send them) or where they are too
+    few for a piece of :data:`MIN_PIECE` of the image (a chair's base leaking far)."""
+    from mmfusion.fuse.floor import MIN_PIECE
+
+    inp, depth, patch = _pane_on_floor(slice(136, 164), slice(200, 280))
+    assert patch.sum() > 4 * MIN_PIECE * H * W
+    on = fuse_depth(inp)
+    assert np.mean(on.fused.source[patch] == SOURCE["plane"]) < 0.1
+    assert np.median(on.fused.depth[patch] / depth[patch]) < 0.8
+    off = fuse_depth(inp, {"floor_panes": False})
+    assert np.mean(off.fused.source[patch] == SOURCE["plane"]) > 0.9
+    # the floor beside it stays, beyond the returns' spread (a Gaussian of 4 px here)
+    import cv2
+
+    beside = cv2.dilate(patch.astype(np.uint8), np.ones((13, 13), np.uint8)) == 0
+    rest = (off.fused.source == SOURCE["plane"]) & beside
+    assert rest.sum() > 5 * patch.sum() and np.all(on.fused.source[rest] == SOURCE["plane"])
+    for rows, cols in ((slice(168, H), slice(200, 280)),  # within 3 x 4 px of the bottom
+                       (slice(140, 148), slice(224, 240))):  # 128 px: two returns
+        inp, depth, patch = _pane_on_floor(rows, cols)
+        kept = fuse_depth(inp).fused.source[patch] == SOURCE["plane"]
+        assert np.mean(kept) > 0.9, (rows, cols, np.mean(kept))

@@ -39,9 +39,10 @@ the returns inside the net's floor region is the floor's height.
    ``colour_rel`` (0.2) of the plane: a net at 160x90 blurs the chairs and the table
    into the floor around and between them, a band where it reads nearer than the plane
    by more than step 6's tolerance; the camera sees the floor's colour there. Those
-   pixels are kept apart (:attr:`Floor.by_colour`): the fuser drops the ones where
-   mmWave sees a surface nearer than the net (a pane standing on the floor looks like
-   the floor too). And the pixels of the floor whose colour is far from it
+   pixels are kept apart (:attr:`Floor.by_colour`). A pane standing on the floor
+   looks like the floor, in depth and in colour: the fuser leaves out the floor where
+   mmWave's returns are seen through (``floor_panes``,
+   :func:`mmfusion.fuse.fused._floor_seen_through`). And the pixels of the floor whose colour is far from it
    (:data:`COLOUR_VETO_K2`) are dropped: something stands there that the net, too
    coarse, drew into the floor (a table's or a chair's leg, a box's foot).
 """

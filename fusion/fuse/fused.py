@@ -64,8 +64,11 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
    the floor within two footprints and grown from there up to the image's edges where
    the aligned net sees nothing in front of the plane (``floor_grow``, tolerance
    ``plane_rel_tol``), and on over the floor's own colour where the net is within
-   ``floor_colour`` of the plane and mmWave sees nothing nearer; off panes. It joins
-   the ``plane`` source.
+   ``floor_colour`` of the plane; off panes, and (``floor_panes``) off the large
+   pieces of it where most of mmWave's returns are seen through (step 3's test against
+   the locally scaled net, returns whose leak window lies inside the image): a pane
+   standing on the floor, which the camera sees the floor through
+   (:func:`_floor_seen_through`). It joins the ``plane`` source.
 6b. In the dark (``dark_levels``, :mod:`mmfusion.fuse.dark_levels`): the floor and the
    ceiling at the heights mmWave's farthest horizontal layers of returns give, kept on
    the dark pixels where mmWave sees them and its map agrees with the plane (within
@@ -99,7 +102,7 @@ from mmfusion.fuse.align import DepthSamples, footprints_px, sample_image
 from mmfusion.fuse.dark_levels import dark_levels
 from mmfusion.fuse.dark_walls import dark_walls
 from mmfusion.fuse.edge_on import edge_lines, edge_on_panes, may_occlude, pane_rectangle
-from mmfusion.fuse.floor import floor_plane
+from mmfusion.fuse.floor import big_pieces, floor_plane
 from mmfusion.fuse.masks import LIT_CONTEXT, lit_with_context, ramp, rgb_lit
 from mmfusion.fuse.planes import (
     behind_plane,
@@ -157,6 +160,7 @@ FUSED_DEFAULTS: dict = {
     "lobe_beams": 2.0,
     "lit_ceiling": True,
     "floor_colour": 0.2,
+    "floor_panes": True,
 }
 """Options of the ``fused`` fuser (see the module docstring; docs/fusion.md)."""
 
@@ -193,6 +197,7 @@ FUSED_HELP: dict[str, str] = {
     "lobe_beams": "step 2: a nearer surface's returns within this many footprint radii leave it (0: off)",
     "lit_ceiling": "step 6b: the ceiling from mmWave alone on lit pixels too",
     "floor_colour": "step 6: the floor grown over its own colour where the net is within this share (0: off)",
+    "floor_panes": "step 6: the lit floor left out where mmWave's returns are seen through (a pane on it)",
 }
 """One line per option of :data:`FUSED_DEFAULTS` (``mmfusion plugins``)."""
 
@@ -419,7 +424,8 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     # larger tolerance; then against the local scale of the other samples
     transp_k = seen_through(a_min_k, 1.5 * o["transparent_rel"])
     l0_k = np.nan_to_num(normalized_blur_at((h, w), smp.uv, lk, wk * ~transp_k, sig_sc, smp.uv))
-    transp_k |= seen_through(a_min_k * np.exp(l0_k), o["transparent_rel"])
+    through_k = seen_through(a_min_k * np.exp(l0_k), o["transparent_rel"])
+    transp_k |= through_k
     r0 = lk - l0_k
     w2 = wk / (1.0 + (r0 / 0.1) ** 2) * ~transp_k
     if o["depth_guide"]:
@@ -510,14 +516,19 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     if o["dark_walls"] and inputs.camera is not None and not plane.any() and np.any(lit < 0.5):
         walls = _worker().submit(dark_walls, smp, _pixel_rays(inputs.camera), inputs.up, mm, lit,
                                  beam_r, o["transparent_m"], o["transparent_rel"])
-    found = ([floor.result()] if floor is not None else []) + (levels.result() if levels is not None else [])
+    lit_floor = floor.result() if floor is not None else None
+    behind_pane = None
+    if lit_floor is not None and o["floor_panes"]:
+        behind_pane = _floor_seen_through(lit_floor.mask & ~plane, through_k, smp, wk, sig_mm,
+                                          o["leak_beams"] * beam_r)
+    found = [lit_floor] + (levels.result() if levels is not None else [])
     if walls is not None:
         found += walls.result()
     for fl in found:
         if fl is not None:
             on = fl.mask & ~plane
-            if fl.by_colour is not None:  # colour alone does not tell a pane on the floor
-                on &= ~(fl.by_colour & transparent)
+            if fl is lit_floor and behind_pane is not None:
+                on &= ~behind_pane
             plane |= on
             plane_depth[on] = fl.depth_m[on]
             plane_conf[on] = fl.confidence
@@ -596,6 +607,27 @@ def _worker() -> ThreadPoolExecutor:
         _WORKERS.clear()
         _WORKERS[pid] = ThreadPoolExecutor(max_workers=1, thread_name_prefix="mmfusion-fused")
     return _WORKERS[pid]
+
+
+def _floor_seen_through(floor: np.ndarray, through_k: np.ndarray, smp: DepthSamples,
+                        weights: np.ndarray, sigma_px: float, margin_px: float) -> np.ndarray:
+    """``[H, W] bool``: the floor seen through a pane that stands on it (step 6).
+
+    The pieces, of at least :data:`MIN_PIECE <mmfusion.fuse.floor.MIN_PIECE>` of the
+    image, of ``floor`` (``[H, W] bool``) where most of mmWave's returns (spread by
+    normalized convolution, Gaussian ``sigma_px`` [px], sample ``weights`` ``[K]``) are
+    seen through (``through_k`` ``[K] bool``: nearer than everything the locally scaled
+    net sees within the leak window of ``margin_px`` [px]). Two kinds of return do not
+    count: those nearer the image's border than ``margin_px``, whose leak window reaches
+    past what the camera sees (a table's front just below the frame), and, by the
+    piece size, a few returns together (a chair's metal base leaking farther than the
+    window)."""
+    h, w = floor.shape
+    m = float(margin_px)
+    inside = ((smp.uv[:, 0] > m) & (smp.uv[:, 0] < w - m) & (smp.uv[:, 1] > m) & (smp.uv[:, 1] < h - m))
+    t = through_k & inside
+    frac, _ = normalized_blur((h, w), smp.uv, t.astype(np.float64), weights + t, sigma_px)
+    return big_pieces(floor & (np.nan_to_num(frac) > 0.5))
 
 
 def _claim(plane: np.ndarray, plane_depth: np.ndarray, plane_conf: np.ndarray, mask: np.ndarray,
