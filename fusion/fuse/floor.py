@@ -42,9 +42,10 @@ the returns inside the net's floor region is the floor's height.
    pixels are kept apart (:attr:`Floor.by_colour`). A pane standing on the floor
    looks like the floor, in depth and in colour: the fuser leaves out the floor where
    mmWave's returns are seen through (``floor_panes``,
-   :func:`mmfusion.fuse.fused._floor_seen_through`). And the pixels of the floor whose colour is far from it
-   (:data:`COLOUR_VETO_K2`) are dropped: something stands there that the net, too
-   coarse, drew into the floor (a table's or a chair's leg, a box's foot).
+   :func:`mmfusion.fuse.fused._floor_seen_through`). And the pixels of the floor whose
+   colour is far from it (:data:`COLOUR_VETO_K2`) are dropped: something stands there
+   that the net, too coarse, drew into the floor (a table's or a chair's leg, a box's
+   foot).
 """
 
 from __future__ import annotations
