@@ -55,6 +55,13 @@ def test_missing_beams_and_bad_inputs():
         align_ranges(np.ones(3), np.where(np.eye(3) > 0, np.nan, dirs), np.zeros(3), cam)
     with pytest.raises(InputError, match="ranges.range_m"):
         align_ranges(np.ones(2), dirs, np.zeros(3), cam)
+    # the returns' powers follow the beams kept, and a subset keeps its share
+    power = np.array([1e-9, 2e-9, 3e-9])
+    smp = align_ranges(np.array([2.0, np.nan, 3.0]), dirs, np.zeros(3), cam, None, power)
+    assert smp.strength_w.tolist() == [1e-9, 3e-9]
+    assert smp.subset(np.array([False, True])).strength_w.tolist() == [3e-9]
+    with pytest.raises(InputError, match="ranges.strength"):
+        align_ranges(np.ones(3), dirs, np.zeros(3), cam, None, power[:2])
 
 
 def test_confidence_margin_and_spread():

@@ -438,3 +438,42 @@ def test_within_px_is_the_disk_dilation_within_two_percent(radius):
     got = within_px(mask, radius)
     assert np.all(got[exact <= 0.98 * r])
     assert not np.any(got[exact > 1.02 * r])
+
+
+def test_pane_normal_from_the_strongest_return_at_the_edge_of_the_view():
+    """A pane whose normal points at the image's top-right corner: the beams within 25 deg
+    of it report its range (the specular point through their sidelobes), but the view
+    cuts that cone to one side, so their mean direction tilts toward the image's centre
+    (over 5 deg off). With the returns' powers (a main lobe of 3 deg falling to a
+    sidelobe floor of -20 dB) the normal is the strongest return's, within 1.5 deg of
+    the truth, and the beam aimed along it reports the pane's range (head-on). I checked
+    that this fails without the powers' rule (10.4 deg)."""
+    depth, _ = _scene()
+    smp, _ = _samples(depth)
+    n_true = CAM.pixel_rays()[20, 300]
+    ang = np.degrees(np.arccos(np.clip(smp.directions @ n_true, -1, 1)))
+    ring = ang < 25.0
+    rho = np.where(ring, 3.5, smp.range_m)
+    power = np.where(ring, 1e-9 * (np.exp(-(ang / 3.0) ** 2) + 0.01), 1e-12)
+    conf = np.where(ring, 0.9, 0.5)
+    plain = align_ranges(rho, smp.directions, np.zeros(3), CAM, conf)
+    powered = align_ranges(rho, smp.directions, np.zeros(3), CAM, conf, power)
+
+    def tilt(s, group, truth):
+        n = panes_from_seeds(s, group, np.zeros(3), group)[0].normal
+        return np.degrees(np.arccos(np.clip(n @ truth, -1, 1)))
+
+    assert tilt(plain, ring, n_true) > 5.0, tilt(plain, ring, n_true)
+    assert tilt(powered, ring, n_true) < 1.5, tilt(powered, ring, n_true)
+    pane = panes_from_seeds(powered, ring, np.zeros(3), ring)[0]
+    assert is_head_on(pane, powered) and abs(pane.offset_m - 3.5) < 0.01
+    # a full ring around the image's centre, between four beams of equal power: within
+    # 0.3 deg of the truth, finer than the strongest beam's direction (over 1 deg off)
+    axis = np.array([0.0, 0.0, 1.0])
+    ang = np.degrees(np.arccos(np.clip(smp.directions @ axis, -1, 1)))
+    ring = ang < 12.0
+    power = np.where(ring, 1e-9 * (np.exp(-(ang / 3.0) ** 2) + 0.01), 1e-12)
+    full = align_ranges(np.where(ring, 3.5, smp.range_m), smp.directions, np.zeros(3), CAM,
+                        np.where(ring, 0.9, 0.5), power)
+    assert np.degrees(np.arccos(smp.directions[np.argmax(np.where(ring, power, 0))] @ axis)) > 1.0
+    assert tilt(full, ring, axis) < 0.3, tilt(full, ring, axis)

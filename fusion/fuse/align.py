@@ -20,6 +20,7 @@ or with an invalid direction are dropped.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -50,6 +51,8 @@ class DepthSamples:
             for [px] (half the distance to the nearest other sample, at least 0.5 px).
         beam: ``[K] int64`` index of the beam each sample came from.
         origin_m: ``[3]`` the array reference point o in the camera frame [m].
+        strength_w: ``[K] float64`` detected power of each return [W] (NaN: unknown),
+            or None when the source gives none.
     """
 
     uv: np.ndarray
@@ -61,6 +64,7 @@ class DepthSamples:
     footprint_px: np.ndarray
     beam: np.ndarray
     origin_m: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    strength_w: np.ndarray | None = None
 
     @property
     def k(self) -> int:
@@ -71,7 +75,8 @@ class DepthSamples:
         keep = np.asarray(keep, dtype=bool)
         return DepthSamples(*(getattr(self, f)[keep] for f in (
             "uv", "depth_m", "range_m", "points_m", "directions", "confidence",
-            "footprint_px", "beam")), origin_m=self.origin_m)
+            "footprint_px", "beam")), origin_m=self.origin_m,
+            strength_w=None if self.strength_w is None else self.strength_w[keep])
 
 
 def beam_confidence(
@@ -119,6 +124,7 @@ def align_ranges(
     array_offset_m,
     camera,
     confidence: np.ndarray | None = None,
+    strength_w: np.ndarray | None = None,
 ) -> DepthSamples:
     """Per-beam ranges -> 3-D points -> camera image: the sparse depth samples.
 
@@ -128,6 +134,7 @@ def align_ranges(
         array_offset_m: ``[3]`` array reference point in the camera frame [m].
         camera: :class:`mmfusion.world.camera.Camera` (pycolmap intrinsics, distortion).
         confidence: ``[M]`` per-beam confidence in [0, 1] (default 1).
+        strength_w: ``[M]`` detected power of each return [W] (NaN: unknown), or None.
 
     Samples whose point is behind the camera or projects outside the image are dropped.
     """
@@ -150,6 +157,11 @@ def align_ranges(
     conf = np.ones_like(rho) if confidence is None else np.asarray(confidence, np.float64)
     if conf.shape != rho.shape:
         raise InputError("ranges.confidence", f"must be [M={rho.shape[0]}], got {conf.shape}")
+    power = None
+    if strength_w is not None:
+        power = np.asarray(strength_w, dtype=np.float64).reshape(-1)
+        if power.shape != rho.shape:
+            raise InputError("ranges.strength", f"must be [M={rho.shape[0]}], got {power.shape}")
     ok = np.isfinite(rho) & (rho > 0)
     idx = np.flatnonzero(ok)
     pts = o + rho[idx, None] * d[idx]  # P_m = o + rho_m u_m
@@ -167,6 +179,7 @@ def align_ranges(
         footprint_px=footprints_px(uv),
         beam=idx.astype(np.int64),
         origin_m=o.copy(),
+        strength_w=None if power is None else power[idx],
     )
 
 
@@ -190,13 +203,12 @@ def samples_from_ranges(ranges, beams, array_offset_m, camera, array=None,
     meta = ranges.meta or {}
     conf = beam_confidence(ranges.strength, meta.get("threshold_w"), ranges_spread_m(ranges),
                            beams.m)
-    smp = align_ranges(ranges.range_m, beams.directions, array_offset_m, camera, conf)
+    smp = align_ranges(ranges.range_m, beams.directions, array_offset_m, camera, conf,
+                       ranges.strength)
     if array is not None and carrier_hz is not None and smp.k:
         hw = beam_halfwidth_rad(beams, array, carrier_hz)
         radius = float(np.mean(camera.focal_px)) * np.tan(hw)
-        smp = DepthSamples(smp.uv, smp.depth_m, smp.range_m, smp.points_m, smp.directions,
-                           smp.confidence, np.maximum(smp.footprint_px, radius), smp.beam,
-                           smp.origin_m)
+        smp = dataclasses.replace(smp, footprint_px=np.maximum(smp.footprint_px, radius))
     return smp
 
 

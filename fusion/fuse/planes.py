@@ -26,6 +26,15 @@ point [m, 1]."""
 NORMAL_CONE_DEG = 30.0
 """A pane's normal is the mean direction of the confident returns at its range that are
 connected to its seeds, within this angle of the seeds' mean direction [deg]."""
+PEAK_AGREE_STEPS = 1.0
+"""A pane's normal is its same-range returns' mean direction unless the strongest of
+them points farther from it than this many direction steps (1.5 beam spacings: the
+resolution of the beams' directions); then the strongest's (:func:`_strongest_direction`).
+With the strongest's direction always (0), the default bench's mean went 0.0251 ->
+0.0271 (``conference-room-outside`` 0.001 -> 0.006, its pane seen head-on by four beams
+of one power around the normal; ``conference-room`` dark 0.054 -> 0.058, its facing
+pane tilted); at 0.5 -> 0.0256 (the conference room's alone); at 2 the normals of near
+panes seen to one side stayed tilted (fresh rooms 900044 and 900048, held-out 900008)."""
 PANE_MIN_SEEDS = 3
 """A specular point is seen by every beam whose footprint holds it, so a real head-on
 pane return shows in several neighbouring beams at one range; fewer seeds are ignored."""
@@ -82,10 +91,15 @@ def panes_from_seeds(samples: DepthSamples, seed: np.ndarray, origin_m: np.ndarr
     range. With ``pool`` (``[K] bool``, the confident returns in any light), the normal is
     then the mean direction of the members and of the pool's returns at the same range
     within :data:`NORMAL_CONE_DEG` that connect to them (:func:`_same_range_around`), so
-    seeds missing on one side (a lit reflection in a dark frame) do not tilt it.
+    seeds missing on one side (a lit reflection in a dark frame) do not tilt it. When the
+    returns' powers are known (``strength_w``) and the strongest of those returns points
+    more than :data:`PEAK_AGREE_STEPS` direction steps away from that mean, the normal is the strongest's
+    instead (:func:`_strongest_direction`): the beam aimed at the specular point, which
+    the others see to one side of (a near pane, a normal at the edge of the view).
     """
     idx = np.flatnonzero(seed)
-    step = _direction_step(samples) if pool is not None and idx.size else 0.0
+    with_power = pool is not None or samples.strength_w is not None
+    step = _direction_step(samples) if with_power and idx.size else 0.0
     order = idx[np.lexsort((samples.range_m[idx], -samples.confidence[idx]))]
     left = np.array(order, dtype=np.int64)
     panes = []
@@ -107,10 +121,46 @@ def panes_from_seeds(samples: DepthSamples, seed: np.ndarray, origin_m: np.ndarr
                                       step)
             n = np.sum(samples.confidence[near][:, None] * samples.directions[near], axis=0)
             n /= np.linalg.norm(n)
+        else:
+            near = np.zeros(samples.k, dtype=bool)
+            near[members] = True
+        strongest = _strongest_direction(samples, near, step)
+        if strongest is not None and np.linalg.norm(strongest - n) > PEAK_AGREE_STEPS * step:
+            n = strongest  # the same-range returns lie to one side of the specular point
         rho = float(np.min(samples.range_m[members]))
         c = float(n @ origin_m + rho)  # n . X = n . o + rho_perp
         panes.append(Pane(n, c, members, float(samples.confidence[members].mean()), rho))
     return panes
+
+
+def _strongest_direction(samples: DepthSamples, group: np.ndarray, step: float) -> np.ndarray | None:
+    """The unit normal of a pane from the powers of its same-range returns (``group``
+    ``[K] bool``): the power-weighted mean direction of the strongest return and of the
+    group's returns within 2 ``step`` [rad] of it (the beams around the specular
+    point); None without powers (``strength_w`` unknown or not positive in the group).
+
+    The beam whose main lobe holds the specular point returns it strongest; the others
+    see it through sidelobes, at least the sidelobe level (13 dB for a uniform array)
+    weaker. The mean direction of the group is the normal only when those sidelobe
+    returns lie all around it: for a pane near the device, or one whose normal lies
+    near the edge of the codebook's field, they fill one side, and the mean tilts
+    toward the view's centre (a pane 0.5 m away with its normal 48 deg off axis: 24 deg).
+    Where the two agree (:data:`PEAK_AGREE_STEPS`) the mean is kept: a full ring of
+    sidelobe returns centres it on the specular point finer than one beam's direction
+    does."""
+    if samples.strength_w is None:
+        return None
+    idx = np.flatnonzero(group)
+    p = samples.strength_w[idx]
+    ok = np.isfinite(p) & (p > 0)
+    if not ok.any():
+        return None
+    idx, p = idx[ok], p[ok]
+    d = samples.directions[idx]
+    top = int(np.argmax(p))
+    close = np.linalg.norm(d - d[top], axis=1) <= 2.0 * step
+    n = np.sum(p[close, None] * d[close], axis=0)
+    return n / np.linalg.norm(n)
 
 
 def _direction_step(samples: DepthSamples) -> float:

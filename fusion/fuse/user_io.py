@@ -24,6 +24,7 @@ OPENCV) must have the image's size.
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 import tempfile
 import zipfile
@@ -142,11 +143,11 @@ def samples_from_file(data: dict, camera: Camera) -> DepthSamples:
     conf = data.get("confidence")
     if conf is None:
         conf = beam_confidence(data.get("strength"), data.get("threshold"), data.get("spread_m"), m)
-    smp = align_ranges(data["range_m"], data["directions"], data["array_offset_m"], camera, conf)
+    smp = align_ranges(data["range_m"], data["directions"], data["array_offset_m"], camera, conf,
+                       data.get("strength"))
     if "beam_halfwidth_deg" in data and smp.k:
         r = float(np.mean(camera.focal_px)) * np.tan(np.deg2rad(data["beam_halfwidth_deg"]))
-        smp = DepthSamples(smp.uv, smp.depth_m, smp.range_m, smp.points_m, smp.directions,
-                           smp.confidence, np.maximum(smp.footprint_px, r), smp.beam, smp.origin_m)
+        smp = dataclasses.replace(smp, footprint_px=np.maximum(smp.footprint_px, r))
     return smp
 
 
