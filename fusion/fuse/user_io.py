@@ -7,7 +7,8 @@ Ranges file (``.npz``, arrays; docs/fusion.md):
 * ``range_m`` ``[M]`` range of each beam's return from the array reference point [m],
   NaN = no return, required;
 * ``strength`` ``[M]`` and ``threshold`` (scalar or ``[M]``): detection power and the
-  detection threshold (same units) -> confidence from the margin (optional);
+  detection threshold (same units) -> confidence from the margin, and the power a
+  pane's normal is taken from (its strongest return; optional);
 * ``spread_m`` ``[M]``: range spread of each beam's returns [m] (optional);
 * ``confidence`` ``[M]`` in [0, 1]: given directly instead (optional; wins);
 * ``array_offset_m`` ``[3]``: the array reference point in the camera frame [m]
