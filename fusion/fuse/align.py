@@ -51,8 +51,9 @@ class DepthSamples:
             for [px] (half the distance to the nearest other sample, at least 0.5 px).
         beam: ``[K] int64`` index of the beam each sample came from.
         origin_m: ``[3]`` the array reference point o in the camera frame [m].
-        strength_w: ``[K] float64`` detected power of each return [W] (NaN: unknown),
-            or None when the source gives none.
+        strength_w: ``[K] float64`` detected power of each return [W] (or any linear
+            power unit: only ratios are used; NaN: unknown), or None when the source
+            gives none.
     """
 
     uv: np.ndarray
