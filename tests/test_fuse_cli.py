@@ -53,6 +53,8 @@ def test_round_trip_and_exports(exported, tmp_path, capsys):
     import pycolmap
 
     result, folder = exported
+    with np.load(folder / "ranges.npz") as z:  # the powers travel too (a pane's normal)
+        np.testing.assert_array_equal(z["strength"], result.ranges.strength)
     out = tmp_path / "fused"
     rc = main(["fuse", "--rgb", str(folder / "rgb.png"), "--ranges", str(folder / "ranges.npz"),
                "--camera", str(folder / "cameras.txt"), "--out", str(out),
@@ -157,3 +159,20 @@ def test_bad_inputs(exported, tmp_path, capsys, case, field):
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and field in err[0], err
     assert not out.exists()
+
+
+def test_strength_needs_a_threshold_only_without_confidence(exported, tmp_path):
+    """The exported file carries confidence and powers and loads; without the
+    confidence, the powers need the detection threshold (the margin), named in the
+    error."""
+    from mmfusion.errors import InputError
+    from mmfusion.fuse.user_io import load_ranges
+
+    _, folder = exported
+    assert "strength" in load_ranges(folder / "ranges.npz")
+    with np.load(folder / "ranges.npz") as z:
+        data = {k: z[k] for k in z.files if k != "confidence"}
+    p = tmp_path / "no_conf.npz"
+    np.savez(p, **data)
+    with pytest.raises(InputError, match="ranges.threshold"):
+        load_ranges(p)

@@ -8,7 +8,8 @@ Ranges file (``.npz``, arrays; docs/fusion.md):
   NaN = no return, required;
 * ``strength`` ``[M]`` and ``threshold`` (scalar or ``[M]``): detection power and the
   detection threshold (same units) -> confidence from the margin, and the power a
-  pane's normal is taken from (its strongest return; optional);
+  pane's normal is taken from (its strongest return; optional; the threshold may be
+  left out when ``confidence`` is given);
 * ``spread_m`` ``[M]``: range spread of each beam's returns [m] (optional);
 * ``confidence`` ``[M]`` in [0, 1]: given directly instead (optional; wins);
 * ``array_offset_m`` ``[3]``: the array reference point in the camera frame [m]
@@ -107,8 +108,9 @@ def load_ranges(path: Path) -> dict:
         raise InputError("ranges.range_m", "must be > 0 [m] or NaN (no return)")
     if "confidence" in data and not np.all((data["confidence"] >= 0) & (data["confidence"] <= 1)):
         raise InputError("ranges.confidence", "must be in [0, 1]")
-    if "strength" in data and "threshold" not in data:
-        raise InputError("ranges.threshold", "is needed with ranges.strength")
+    if "strength" in data and "threshold" not in data and "confidence" not in data:
+        raise InputError("ranges.threshold",
+                         "is needed with ranges.strength (unless ranges.confidence is given)")
     if "strength" in data and not np.all(np.isnan(data["strength"]) | (np.isfinite(data["strength"])
                                                                          & (data["strength"] >= 0))):
         raise InputError("ranges.strength", "must be >= 0 [W] or NaN (no return)")
@@ -203,7 +205,8 @@ def camera_from_colmap(model: str, width: int, height: int, params: list[float])
 def export_inputs(result, folder: Path, beam_halfwidth_deg: float | None = None) -> list[Path]:
     """A simulated run's inputs as a user would have them: ``rgb.png``, ``ranges.npz``,
     ``cameras.txt`` (``folder`` must exist). The confidence is stored as computed by the
-    pipeline (margin and spread), so fusing the files repeats the run's fusion."""
+    pipeline (margin and spread), and the returns' powers with it (a pane's normal), so
+    fusing the files repeats the run's fusion."""
     from mmfusion.fuse.align import beam_halfwidth_rad, samples_from_ranges
     from mmfusion.io.atomic import write_atomic, write_png_rgb8, write_text
 
@@ -217,6 +220,7 @@ def export_inputs(result, folder: Path, beam_halfwidth_deg: float | None = None)
             result.beams, result.setup.array, result.config["radio"]["carrier_hz"])))
     arrays = {"directions": result.beams.directions, "range_m": result.ranges.range_m,
               "confidence": conf, "array_offset_m": result.setup.array_offset_m,
+              **({} if result.ranges.strength is None else {"strength": result.ranges.strength}),
               "beam_halfwidth_deg": np.float64(beam_halfwidth_deg),
               "up": result.scene.device.up_camera}
     out = [write_atomic(folder / "ranges.npz", lambda fh: np.savez(fh, **arrays)),
