@@ -93,13 +93,15 @@ def panes_from_seeds(samples: DepthSamples, seed: np.ndarray, origin_m: np.ndarr
     within :data:`NORMAL_CONE_DEG` that connect to them (:func:`_same_range_around`), so
     seeds missing on one side (a lit reflection in a dark frame) do not tilt it. When the
     returns' powers are known (``strength_w``) and the strongest of those returns points
-    more than :data:`PEAK_AGREE_STEPS` direction steps away from that mean, the normal is the strongest's
-    instead (:func:`_strongest_direction`): the beam aimed at the specular point, which
-    the others see to one side of (a near pane, a normal at the edge of the view).
+    more than :data:`PEAK_AGREE_STEPS` direction steps away from that mean, the normal
+    is the strongest's instead (:func:`_strongest_direction`): the beam aimed at the
+    specular point, which the others see to one side of (a near pane, a normal at the
+    edge of the view).
     """
     idx = np.flatnonzero(seed)
-    with_power = pool is not None or samples.strength_w is not None
-    step = _direction_step(samples) if with_power and idx.size else 0.0
+    # the direction step serves the pool's connected returns and the strongest's neighbours
+    needs_step = pool is not None or samples.strength_w is not None
+    step = _direction_step(samples) if needs_step and idx.size else 0.0
     order = idx[np.lexsort((samples.range_m[idx], -samples.confidence[idx]))]
     left = np.array(order, dtype=np.int64)
     panes = []
