@@ -370,3 +370,96 @@ def test_fused_floor_leaves_out_the_floor_seen_through_a_pane_on_it():
         inp, depth, patch = _pane_on_floor(rows, cols)
         kept = fuse_depth(inp).fused.source[patch] == SOURCE["plane"]
         assert np.mean(kept) > 0.9, (rows, cols, np.mean(kept))
+
+
+def _frame_on_floor(frame_oid=2):
+    """The test room with a frame standing on the floor 2.5 m away (bars 5 px wide, the
+    object id ``frame_oid`` in the image: 2 another colour, 1 the floor's): through its
+    opening the camera sees the floor behind it, a pocket of floor enclosed by the
+    frame's edges. ``(depth, oid_img, frame, pocket)``, the last two ``[H, W] bool``."""
+    depth, oid = _scene()
+    frame = np.zeros((H, W), bool)
+    frame[128:167, 109:212] = True
+    pocket = np.zeros((H, W), bool)
+    pocket[133:162, 114:207] = True
+    frame &= ~pocket
+    assert np.all(oid[pocket] == 1) and np.all(depth[pocket] > 2.5)
+    depth[frame], oid[frame] = 2.5, 2
+    return depth, np.where(frame, frame_oid, oid), frame, pocket
+
+
+def _pocket_floor(depth, oid, smp, oid_img, pocket, veto):
+    """The floor (steps 6-8) from a net that reads the pocket 0.75 of its depth (a coarse
+    net blurs the frame into the floor it encloses: beyond step 7's 0.2), pockets on
+    with the net's veto share ``veto`` (0: off)."""
+    from mmfusion.fuse.planes import image_edges
+    from mmfusion.fuse.spread import gray01
+
+    net = np.where(pocket, 0.75 * depth, depth).astype(np.float32)
+    rgb = _rgb(oid_img)
+    lit = np.ones((H, W), np.float32)
+    edges = image_edges(gray01(rgb), lit)
+    return floor_plane(net, CAM.pixel_rays().astype(np.float32), UP, lit, smp, 4.0, edges, 0.05,
+                       rgb, 0.2, veto)
+
+
+def test_floor_takes_its_pockets_enclosed_by_edges_where_mmwave_sees_the_floor(monkeypatch):
+    """The floor seen through a frame standing on it: steps 6 and 7 take under 5 % of the
+    pocket (cut off by the frame's edges, the net 25 % near); with pockets (veto 0.5)
+    over 90 % of it 4 px or more from the frame (an edge's line is 2 px wide), marked
+    ``pockets``, at the plane's depth (99th percentile within 2 % of the truth), and no
+    pixel of the frame. Not taken:
+    the pocket when every beam in it returns the frame's range (mmWave does not see the
+    floor there), and the pocket and the frame when the frame has the floor's colour
+    (no edge encloses them: the pixels around are the floor's; without that rule they
+    are)."""
+    import cv2
+
+    from mmfusion.fuse import floor as floor_module
+
+    depth, oid_img, frame, pocket = _frame_on_floor()
+    oid = np.where(frame, 2, np.where(pocket, 1, _scene()[1]))
+    smp, _ = _contaminated(depth, oid, share=0.2)
+    inner = pocket & (cv2.distanceTransform(pocket.astype(np.uint8), cv2.DIST_L2, 5) >= 4)
+    off = _pocket_floor(depth, oid, smp, oid_img, pocket, 0.0)
+    on = _pocket_floor(depth, oid, smp, oid_img, pocket, 0.5)
+    assert off is not None and on is not None and off.pockets is None
+    assert np.mean(off.mask[pocket]) < 0.05, np.mean(off.mask[pocket])
+    assert np.mean(on.mask[inner]) > 0.9, np.mean(on.mask[inner])
+    assert np.all(on.pockets == (on.mask & ~off.mask)) and not on.mask[frame].any()
+    got = on.mask & pocket
+    assert np.percentile(np.abs(on.depth_m[got] - depth[got]) / depth[got], 99) < 0.02
+    # mmWave sees the frame, not the floor, in every beam over the pocket
+    i, j = smp.uv[:, 1].astype(int), smp.uv[:, 0].astype(int)
+    rho = np.where(pocket[i, j], 2.5 / smp.directions[:, 2], smp.range_m)
+    blind = align_ranges(rho, smp.directions, np.zeros(3), CAM, np.full(smp.k, 0.9))
+    unseen = _pocket_floor(depth, oid, blind, oid_img, pocket, 0.5)
+    assert np.mean(unseen.mask[pocket]) < 0.05, np.mean(unseen.mask[pocket])
+    # a frame of the floor's colour: no edges around it, nothing of it or of its opening
+    # is a pocket (without the rule of the edges both are, the frame at the floor's depth)
+    depth_c, oid_c, frame_c, _ = _frame_on_floor(frame_oid=1)
+    same = _pocket_floor(depth_c, oid, smp, oid_c, pocket, 0.5)
+    assert np.mean(same.mask[pocket]) < 0.05, np.mean(same.mask[pocket])
+    assert not same.pockets[frame_c | pocket].any()
+    monkeypatch.setattr(floor_module, "POCKET_EDGE", 0.0)
+    unruled = _pocket_floor(depth_c, oid, smp, oid_c, pocket, 0.5)
+    assert np.mean(unruled.pockets[frame_c]) > 0.2 and np.mean(unruled.pockets[pocket]) > 0.5
+
+
+def test_fused_floor_pockets_join_the_plane_source():
+    """In the fused map the frame's pocket (as above) is the floor plane with
+    ``floor_pockets`` (over 90 % of it 4 px or more from the frame, AbsRel under 2 %
+    there) and not without it (under 10 %, the net's 25 % near depth showing)."""
+    import cv2
+
+    depth, oid_img, frame, pocket = _frame_on_floor()
+    oid = np.where(frame, 2, np.where(pocket, 1, _scene()[1]))
+    smp, _ = _contaminated(depth, oid, share=0.2)
+    net = np.where(pocket, 0.75 * depth, depth).astype(np.float32)
+    inp = dataclasses.replace(_inputs(net, _rgb(oid_img), smp), up=UP)
+    inner = pocket & (cv2.distanceTransform(pocket.astype(np.uint8), cv2.DIST_L2, 5) >= 4)
+    on = fuse_depth(inp)
+    assert np.mean(on.fused.source[inner] == SOURCE["plane"]) > 0.9
+    assert np.mean(np.abs(on.fused.depth[inner] - depth[inner]) / depth[inner]) < 0.02
+    off = fuse_depth(inp, {"floor_pockets": False})
+    assert np.mean(off.fused.source[inner] == SOURCE["plane"]) < 0.1

@@ -46,6 +46,18 @@ the returns inside the net's floor region is the floor's height.
    colour is far from it (:data:`COLOUR_VETO_K2`) are dropped: something stands there
    that the net, too coarse, drew into the floor (a table's or a chair's leg, a box's
    foot).
+8. with the image given, the floor's pockets (:func:`floor_pockets`): the floor seen
+   between things that stand on it (behind a chair's back, between two chairs and the
+   table) is cut off from the floor grown so far by their edges, and the coarse net
+   reads it nearer than the plane (it blurs the things around into it), so neither
+   step 6 nor step 7 reaches it. A pocket is a 4-connected piece of the lit pixels off
+   the image's edges, with the floor's colour (squared distance below
+   :data:`POCKET_K2`), where the net sees nothing clearly nearer than the plane (aligned
+   depth at least (1 - ``veto_rel``) times the plane's), that is enclosed by image edges
+   (at least :data:`POCKET_EDGE` of the pixels around it within
+   :data:`POCKET_EDGE_PX` of one: a wall's foot of the floor's colour is bounded by a
+   change of colour, not by edges) and where mmWave sees the floor (more than
+   :data:`POCKET_SUPPORT` of it within step 4's support).
 """
 
 from __future__ import annotations
@@ -85,6 +97,20 @@ COLOUR_VETO_K2 = 9.0
 """A pixel of the floor whose squared Mahalanobis distance to the floor's colours (as in
 :data:`COLOUR_K2`) is above this, 3 standard deviations (outside the 97 % nearest the
 mean of a Gaussian spread in three channels), is not the floor."""
+POCKET_K2 = 4.0
+"""A pocket's pixels have the floor's colour when their squared distance (as in
+:data:`COLOUR_K2`) is below this (for a Gaussian spread in three channels, the 74 %
+nearest its mean): looser than :data:`COLOUR_K2`, as the floor between things lies in
+their shade."""
+POCKET_EDGE = 0.5
+"""Least share of the pixels around a pocket within :data:`POCKET_EDGE_PX` of an image
+edge: a pocket is enclosed by the things that stand around it."""
+POCKET_EDGE_PX = 2
+"""An image edge this near [px] bounds a pocket (an edge detector's line may lie a
+pixel or two off the boundary of colour)."""
+POCKET_SUPPORT = 0.5
+"""More than this share of a pocket lies within the support of the floor-seeing
+returns (step 4 of the module docstring)."""
 COLOUR_BLUR_PX = 2.0
 """Std of the Gaussian blur [px] that evens out the image's noise (a path-traced or a
 dim camera frame) before the floor's colours are compared."""
@@ -103,6 +129,9 @@ class Floor:
     by_colour: np.ndarray | None = None
     """``[H, W] bool``, the part of ``mask`` that only the floor's colour added (step 7
     of the module docstring), or None."""
+    pockets: np.ndarray | None = None
+    """``[H, W] bool``, the part of ``mask`` that the floor's pockets added (step 8 of
+    the module docstring), or None."""
 
 
 def normals(points: np.ndarray, step: int = NORMAL_STEP_PX) -> np.ndarray:
@@ -156,6 +185,37 @@ def colour_floor(floor: np.ndarray, plane_z: np.ndarray, aligned: np.ndarray, li
     d2[at] = colour_distance2(image, floor, at)
     by_colour = grown(floor, cand & (d2 < COLOUR_K2)) & ~floor
     return (floor | by_colour) & (d2 <= COLOUR_VETO_K2), by_colour
+
+
+def floor_pockets(floor: np.ndarray, plane_z: np.ndarray, aligned: np.ndarray, lit: np.ndarray,
+                  edges: np.ndarray, image: np.ndarray, support: np.ndarray, veto_rel: float) -> np.ndarray:
+    """``[H, W] bool``: the floor's pockets, step 8 of the module docstring, not in
+    ``floor`` (``[H, W] bool``, the floor so far, whose colours they are compared with).
+    ``plane_z`` and ``aligned`` ``[H, W]`` [m] the plane's and the aligned net's depths
+    (the plane's NaN off it), ``lit`` in [0, 1], ``edges`` and ``support`` ``[H, W]
+    bool``, ``image`` ``[H, W, 3] uint8`` RGB."""
+    with np.errstate(invalid="ignore"):
+        cand = ((lit >= 0.5) & ~edges & ~floor & np.isfinite(plane_z)
+                & (aligned >= (1.0 - veto_rel) * plane_z))
+    if not cand.any() or not floor.any():
+        return np.zeros_like(floor)
+    d2 = np.full(floor.shape, np.inf, np.float32)
+    d2[cand] = colour_distance2(image, floor, cand)
+    cand &= d2 < POCKET_K2
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(cand.astype(np.uint8), connectivity=4)
+    area = np.bincount(lab.ravel(), minlength=n)
+    seen = np.bincount(lab.ravel(), weights=support.ravel(), minlength=n)
+    keep = seen > POCKET_SUPPORT * area
+    keep[0] = False
+    near_edge = within_px(edges, POCKET_EDGE_PX)
+    h, w = floor.shape
+    for i in np.flatnonzero(keep):  # the few pieces mmWave sees: are they enclosed?
+        x, y, bw, bh = stats[i, :4]
+        box = (slice(max(0, y - 1), min(h, y + bh + 1)), slice(max(0, x - 1), min(w, x + bw + 1)))
+        piece = lab[box] == i
+        ring = cv2.dilate(piece.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool) & ~piece
+        keep[i] = np.mean(near_edge[box][ring]) >= POCKET_EDGE
+    return keep[lab]
 
 
 def colour_distance2(image: np.ndarray, region: np.ndarray, at: np.ndarray) -> np.ndarray:
@@ -264,13 +324,14 @@ def big_pieces(mask: np.ndarray) -> np.ndarray:
 def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
                 samples: DepthSamples, beam_r: float, edges: np.ndarray | None = None,
                 rel_tol: float = 0.05, image: np.ndarray | None = None,
-                colour_rel: float = 0.0) -> Floor | None:
+                colour_rel: float = 0.0, pocket_veto: float = 0.0) -> Floor | None:
     """The floor (module docstring) from the aligned net depth ``[H, W]`` [m], the unit
     pixel rays ``[H, W, 3]``, up (camera frame), the lit map ``[H, W]`` in [0, 1] and the
     mmWave returns; None when there is none (no up, too few floor pixels or returns).
     With ``edges`` (``[H, W] bool`` image edges) the floor is grown up to them (step 6,
     tolerance ``rel_tol``), and with ``image`` (``[H, W, 3] uint8``) and ``colour_rel`` > 0
-    on over the floor's colour and off what is far from it (step 7)."""
+    on over the floor's colour and off what is far from it (step 7); with ``image`` and
+    ``pocket_veto`` > 0 (the net's veto share) its pockets join it (step 8)."""
     if up is None or samples.k == 0:
         return None
     u = np.asarray(up, dtype=np.float64)
@@ -297,13 +358,17 @@ def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
         return None
     sees = sees_level(y_k, h)
     depth = plane_depth(rays, -u, h, min_cos=1e-3)  # the plane (-up) . X = h
-    mask = big_pieces(region & level_support(samples, sees, region.shape, beam_r) & np.isfinite(depth))
+    support = level_support(samples, sees, region.shape, beam_r)
+    mask = big_pieces(region & support & np.isfinite(depth))
     if not mask.any():
         return None
-    by_colour = None
+    by_colour = pockets = None
     if edges is not None:
         mask = grow_floor(mask, depth, aligned, lit, edges, rel_tol)
         if image is not None and colour_rel > 0:
             mask, by_colour = colour_floor(mask, depth, aligned, lit, edges, image, colour_rel)
+        if image is not None and pocket_veto > 0:
+            pockets = floor_pockets(mask, depth, aligned, lit, edges, image, support, pocket_veto)
+            mask = mask | pockets
     return Floor(mask, np.where(mask, depth, np.nan).astype(np.float32), h,
-                 float(np.mean(samples.confidence[sees])), by_colour)
+                 float(np.mean(samples.confidence[sees])), by_colour, pockets)

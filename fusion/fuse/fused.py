@@ -68,7 +68,10 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
    pieces of it where most of mmWave's returns are seen through (step 3's test against
    the locally scaled net, returns whose leak window lies inside the image): a pane
    standing on the floor, which the camera sees the floor through
-   (:func:`_floor_seen_through`). It joins the ``plane`` source.
+   (:func:`_floor_seen_through`); with ``floor_pockets`` also the floor's pockets
+   between the things that stand on it (:func:`mmfusion.fuse.floor.floor_pockets`:
+   the floor's colour, enclosed by image edges, seen by mmWave, not vetoed by the net
+   as a dark pane is, ``dark_veto_rel``). It joins the ``plane`` source.
 6b. In the dark (``dark_levels``, :mod:`mmfusion.fuse.dark_levels`): the floor and the
    ceiling at the heights mmWave's farthest horizontal layers of returns give, kept on
    the dark pixels where mmWave sees them and its map agrees with the plane (within
@@ -161,6 +164,7 @@ FUSED_DEFAULTS: dict = {
     "lit_ceiling": True,
     "floor_colour": 0.2,
     "floor_panes": True,
+    "floor_pockets": True,
 }
 """Options of the ``fused`` fuser (see the module docstring; docs/fusion.md)."""
 
@@ -198,6 +202,7 @@ FUSED_HELP: dict[str, str] = {
     "lit_ceiling": "step 6b: the ceiling from mmWave alone on lit pixels too",
     "floor_colour": "step 6: the floor grown over its own colour where the net is within this share (0: off)",
     "floor_panes": "step 6: the lit floor left out where mmWave's returns are seen through (a pane on it)",
+    "floor_pockets": "step 6: the floor's pockets between things on it (its colour, enclosed by edges)",
 }
 """One line per option of :data:`FUSED_DEFAULTS` (``mmfusion plugins``)."""
 
@@ -384,7 +389,7 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
         floor = _worker().submit(
             lambda: floor_plane(aligned, _pixel_rays(inputs.camera), inputs.up, lit, smp, beam_r,
                                 edges() if o["floor_grow"] else None, o["plane_rel_tol"], inputs.rgb,
-                                o["floor_colour"]))
+                                o["floor_colour"], o["dark_veto_rel"] if o["floor_pockets"] else 0.0))
     levels = None
     # the net's veto depth: it vetoes a plane that it sees clearly in front of
     veto = aligned / np.float32(1.0 - o["dark_veto_rel"])
