@@ -183,3 +183,49 @@ def test_dark_walls_take_the_wall_pixels():
             continue
         assert abs_rel(on.depth[wall], truth[wall]) < 0.7 * abs_rel(off.depth[wall], truth[wall])
         assert abs_rel(on.depth, truth) < abs_rel(off.depth, truth)
+
+
+def test_dark_floor_takes_the_footprints_of_its_returns_where_the_map_spreads_a_box():
+    """A box 0.8 m tall stands on the floor 3 m away (its front face, 0.6 m wide). Every
+    beam within 6 px of it returns the box (the nearest strong point of its skirt), and
+    the mmWave map, spread over the neighbouring beams, carries the box's depth 12 px
+    onto the floor around it. Of the floor 9 to 12 px from the box that the map reads
+    too near (beyond the tolerance of 0.15 m and 10 %), beside it (no beam reaches below
+    its foot), under 10 % is the floor without ``footprints``, over 90 % with them (the
+    floor-seeing returns' footprints, 4 px, reach 2 px from the box), within 2 cm of the
+    truth; they take no pixel of the box."""
+    import cv2
+
+    rays = CAM.pixel_rays()
+    t, which = _trace(rays)
+    truth = t * rays[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        at = 3.0 / rays[..., 2]  # along the ray to the face z = 3 m
+        x, y = at * rays[..., 0], at * rays[..., 1]
+    box = (np.abs(x) <= 0.3) & (y >= FLOOR_Y - 0.8) & (y <= FLOOR_Y) & (at < t)
+    truth = np.where(box, 3.0, truth)
+    dist = cv2.distanceTransform((~box).astype(np.uint8), cv2.DIST_L2, 5)
+    mm = np.where(dist <= 12, 3.0, truth).astype(np.float32)  # the spread map
+    smp = _samples(short=0.0)
+    i = np.clip(smp.uv[:, 1].astype(int), 0, H - 1)
+    j = np.clip(smp.uv[:, 0].astype(int), 0, W - 1)
+    rho = np.where(dist[i, j] <= 6, 3.0 / smp.directions[:, 2], smp.range_m)
+    smp = align_ranges(rho, smp.directions, np.zeros(3), CAM, np.full(smp.k, 0.6))
+    lit = np.zeros((H, W), np.float32)
+    floor_px = (which == 0) & ~box
+    # the floor around the box that the map reads too near (beside its upper part the
+    # floor lies farther than the box's foot)
+    halo = floor_px & (dist >= 9) & (dist <= 12) & (np.abs(mm - truth) > np.maximum(0.15, 0.1 * truth))
+    halo[np.flatnonzero(box.any(axis=1)).max():] = False  # below it no beam (26 deg down) sees it
+    assert halo.sum() > 100, halo.sum()
+
+    def floor_mask(footprints):
+        levels = dark_levels(smp, rays, UP, mm, lit, 4.0, 0.15, 0.1, footprints=footprints)
+        return levels[0]
+
+    off, on = floor_mask(False), floor_mask(True)
+    assert np.mean(off.mask[halo]) < 0.1, np.mean(off.mask[halo])
+    assert np.mean(on.mask[halo]) > 0.9, np.mean(on.mask[halo])
+    assert np.array_equal(on.mask[box], off.mask[box])  # its foot, at the floor's depth
+    got = on.mask & floor_px
+    assert np.percentile(np.abs(on.depth_m[got] - truth[got]), 98) < 0.02

@@ -23,6 +23,11 @@ horizontal planes (the headset knows up), and mmWave's returns give their height
    pieces of at least :data:`~mmfusion.fuse.floor.MIN_PIECE` of the image.
 
 No image edges bound it (there are none in the dark): the mmWave map's agreement does.
+With ``footprints`` the pixels within :data:`FOOTPRINT_BEAMS` footprint radii of a
+return that sees the plane seed it too, whatever the map says there: that beam's
+nearest strong point is the plane, so nothing nearer stands in its half-power
+footprint, while the map, spread over the neighbouring beams, carries a chair's
+nearer depth onto the floor around it.
 
 3. With ``lit_ceiling`` the ceiling is found so on lit pixels too. The net draws a lit
    floor (:mod:`mmfusion.fuse.floor`), but a ceiling seen from below is a bare, evenly
@@ -49,31 +54,40 @@ from mmfusion.fuse.floor import (
 )
 from mmfusion.fuse.planes import plane_depth
 
+FOOTPRINT_BEAMS = 1.0
+"""The dark pixels within this many footprint radii (the beam's half-power half-width
+on the image) of a return that sees a level are that level (``footprints``)."""
+
 
 def dark_region(on: np.ndarray, dp: np.ndarray, mm: np.ndarray, support: np.ndarray,
-                tol_m: float, tol_rel: float) -> np.ndarray:
+                tol_m: float, tol_rel: float, sure: np.ndarray | None = None) -> np.ndarray:
     """``[H, W] bool``: a plane's region in the dark (step 2 of the module docstring),
     among the pixels ``on`` (dark, the ray meeting the plane where it may be) with the
     plane's depth ``dp`` and the mmWave map ``mm`` [m]: seeded where mmWave sees the
     plane (``support``) and its map agrees within max(``tol_m``, ``tol_rel`` x depth)
-    or has no value, grown over the connected pixels where the map has a value that
+    or has no value, and on the pixels of ``sure`` (``[H, W] bool`` or None) whatever
+    the map says, grown over the connected pixels where the map has a value that
     agrees, in pieces of at least :data:`~mmfusion.fuse.floor.MIN_PIECE` of the image."""
     with np.errstate(invalid="ignore"):
         close = np.isfinite(mm) & (np.abs(mm - dp) <= np.maximum(tol_m, tol_rel * dp))
     seed = on & (close | ~np.isfinite(mm)) & support
+    if sure is not None:
+        seed |= on & sure
     return big_pieces(grown(seed, on & close))
 
 
 def dark_levels(samples: DepthSamples, rays: np.ndarray, up, mm: np.ndarray, lit: np.ndarray,
                 beam_r: float, tol_m: float, tol_rel: float, lit_ceiling: bool = False,
-                lit_veto: np.ndarray | None = None) -> list[Floor]:
+                lit_veto: np.ndarray | None = None, footprints: bool = False) -> list[Floor]:
     """The floor and the ceiling on the dark pixels (module docstring), each a
     :class:`~mmfusion.fuse.floor.Floor` (``height_m`` its distance from the camera's
     height [m]); from the returns, the unit pixel rays ``[H, W, 3]``, up (camera frame),
     the mmWave map ``[H, W]`` [m], the lit map ``[H, W]`` in [0, 1] and the footprint
     radius ``beam_r`` [px]. With ``lit_ceiling`` the ceiling is taken on every pixel,
     lit or dark, except the lit pixels where ``lit_veto`` (``[H, W]`` [m], the lit
-    net's veto depth) is nearer than the plane (step 3 of the module docstring). Empty
+    net's veto depth) is nearer than the plane (step 3 of the module docstring); with
+    ``footprints`` the dark pixels within :data:`FOOTPRINT_BEAMS` footprint radii of a
+    return that sees a level are that level (step 2). Empty
     without up or returns, and without dark pixels unless ``lit_ceiling``."""
     dark = lit < 0.5
     if up is None or samples.k == 0 or not (dark.any() or lit_ceiling):
@@ -94,8 +108,11 @@ def dark_levels(samples: DepthSamples, rays: np.ndarray, up, mm: np.ndarray, lit
         if lit_too and lit_veto is not None:  # the lit net sees something clearly nearer
             with np.errstate(invalid="ignore"):
                 where = where & ~(~dark & (lit_veto < dp))
+        sure = None
+        if footprints:
+            sure = level_support(samples, sees, dark.shape, beam_r, FOOTPRINT_BEAMS) & dark
         mask = dark_region(where & np.isfinite(dp), dp, mm, level_support(samples, sees, dark.shape, beam_r),
-                           tol_m, tol_rel)
+                           tol_m, tol_rel, sure)
         if mask.any():
             out.append(Floor(mask, np.where(mask, dp, np.nan).astype(np.float32), h,
                              float(np.mean(samples.confidence[sees]))))

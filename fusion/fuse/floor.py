@@ -304,12 +304,12 @@ def sees_level(y_k: np.ndarray, h: float) -> np.ndarray:
 
 
 def level_support(samples: DepthSamples, sees: np.ndarray, shape: tuple[int, int],
-                  beam_r: float) -> np.ndarray:
-    """``[H, W] bool``: the pixels within :data:`SUPPORT_BEAMS` footprint radii
-    (``beam_r`` [px]) of a return of ``sees`` ``[K] bool``: where mmWave sees the plane."""
+                  beam_r: float, beams: float = SUPPORT_BEAMS) -> np.ndarray:
+    """``[H, W] bool``: the pixels within ``beams`` (:data:`SUPPORT_BEAMS`) footprint
+    radii (``beam_r`` [px]) of a return of ``sees`` ``[K] bool``: where mmWave sees the
+    plane."""
     ones = np.ones(int(sees.sum()))
-    return within_px(splat(shape, samples.uv[sees], ones, ones)[1] > 0,
-                     max(1, round(SUPPORT_BEAMS * beam_r)))
+    return within_px(splat(shape, samples.uv[sees], ones, ones)[1] > 0, max(1, round(beams * beam_r)))
 
 
 def big_pieces(mask: np.ndarray) -> np.ndarray:

@@ -75,8 +75,9 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
 6b. In the dark (``dark_levels``, :mod:`mmfusion.fuse.dark_levels`): the floor and the
    ceiling at the heights mmWave's farthest horizontal layers of returns give, kept on
    the dark pixels where mmWave sees them and its map agrees with the plane (within
-   ``transparent_m`` and ``transparent_rel``); off panes and the lit floor. With
-   ``lit_ceiling`` the ceiling so on lit pixels too.
+   ``transparent_m`` and ``transparent_rel``), and (``dark_footprints``) within a
+   footprint radius of each return that sees them, whatever the map says; off panes
+   and the lit floor. With ``lit_ceiling`` the ceiling so on lit pixels too.
 6c. In the dark (``dark_walls``, :mod:`mmfusion.fuse.dark_walls`), when no pane was
    found: the walls, upright planes through lines of returns at every height, grown
    as the dark floor is; off everything found before.
@@ -165,6 +166,7 @@ FUSED_DEFAULTS: dict = {
     "floor_colour": 0.2,
     "floor_panes": True,
     "floor_pockets": True,
+    "dark_footprints": True,
 }
 """Options of the ``fused`` fuser (see the module docstring; docs/fusion.md)."""
 
@@ -203,6 +205,7 @@ FUSED_HELP: dict[str, str] = {
     "floor_colour": "step 6: the floor grown over its own colour where the net is within this share (0: off)",
     "floor_panes": "step 6: the lit floor left out where mmWave's returns are seen through (a pane on it)",
     "floor_pockets": "step 6: the floor's pockets between things on it (its colour, enclosed by edges)",
+    "dark_footprints": "step 6b: the dark floor and ceiling also in the footprint of each return seeing them",
 }
 """One line per option of :data:`FUSED_DEFAULTS` (``mmfusion plugins``)."""
 
@@ -396,7 +399,8 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
     if o["dark_levels"] and inputs.camera is not None:  # step 6b, on the second core
         levels = _worker().submit(  # queued after the mmWave map, so it is there
             lambda: dark_levels(smp, _pixel_rays(inputs.camera), inputs.up, mm_job.result()[0], lit,
-                                beam_r, o["transparent_m"], o["transparent_rel"], o["lit_ceiling"], veto))
+                                beam_r, o["transparent_m"], o["transparent_rel"], o["lit_ceiling"], veto,
+                                o["dark_footprints"]))
 
     # 2. local scale from the residual log ratios, two passes
     a_k = sample_image(aligned, smp.uv)
