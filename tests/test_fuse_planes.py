@@ -477,3 +477,43 @@ def test_pane_normal_from_the_strongest_return_at_the_edge_of_the_view():
                         np.where(ring, 0.9, 0.5), power)
     assert np.degrees(np.arccos(smp.directions[np.argmax(np.where(ring, power, 0))] @ axis)) > 1.0
     assert tilt(full, ring, axis) < 0.3, tilt(full, ring, axis)
+
+
+def _leaking_box(max_deg=25.0):
+    """The test room whose box face (3 m, seen by the net and the image) is a specular
+    pillar: its specular point lies at the face's centre pixel, and every beam within
+    ``max_deg`` of it reports that point's range, strongest in the main lobe (3 deg)
+    over a sidelobe floor of -20 dB, as a metal pillar leaks into the beams beside it.
+    ``(depth, oid, samples)``."""
+    depth, oid = _scene()
+    smp, _ = _samples(depth)
+    n = CAM.pixel_rays()[90, 80]  # the face's centre (rows 60:120, columns 40:120)
+    rho = 3.0 / n[2]
+    ang = np.degrees(np.arccos(np.clip(smp.directions @ n, -1, 1)))
+    ring = ang < max_deg
+    power = np.where(ring, 1e-9 * (np.exp(-(ang / 3.0) ** 2) + 0.01), 1e-12)
+    rng = np.where(ring, rho, smp.range_m)
+    return depth, oid, align_ranges(rng, smp.directions, np.zeros(3), CAM, np.where(ring, 0.9, 0.5), power)
+
+
+def test_a_specular_point_on_a_surface_the_camera_sees_is_no_pane():
+    """A specular box face leaks its range into the beams beside it, where the net sees
+    the wall at 6 m: those returns pass for a pane seen through, and without
+    ``opaque_peak`` a pane at 3 m takes over 10000 of the wall's pixels (AbsRel 0.29 on
+    the wall). With it (the lit net sees the face at the strongest return's depth) no
+    wall pixel is a plane and the wall's AbsRel falls by over a third (0.17: the leaked
+    returns still mark a third of it seen through, and mmWave's map fills it). The same
+    returns with a net that sees the wall through the face's place (a pane, not a
+    pillar) keep the pane."""
+    depth, oid, smp = _leaking_box()
+    inp = _inputs(depth.astype(np.float32), _rgb(oid), smp)
+    wall = oid == 0
+    off = fuse_depth(inp, {"opaque_peak": False})
+    assert np.sum(off.plane & wall) > 10000, np.sum(off.plane & wall)
+    on = fuse_depth(inp)
+    assert not (on.plane & wall).any()
+    err_on, err_off = (abs_rel(d.fused.depth[wall], depth[wall]) for d in (on, off))
+    assert err_on < 2 / 3 * err_off, (err_on, err_off)
+    through = np.where(oid == 2, 6.0, depth).astype(np.float32)  # no face: glass there
+    pane = fuse_depth(_inputs(through, _rgb(np.where(oid == 2, 0, oid)), smp))
+    assert np.sum(pane.plane & (oid == 2)) > 0.5 * np.sum(oid == 2)

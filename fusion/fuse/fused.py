@@ -32,9 +32,12 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
    aligned net and, for a metric net, its own scale) grouped by range define a pane's
    plane (one specular point seen through main lobe and sidelobes; normal = the mean
    direction of the group and of the confident same-range returns connected to it);
-   it is kept when upright (world up known) and seen only head-on (specular), and
-   extended over the connected region where net and mmWave both see
-   farther (mmWave within a footprint; the net alone where the image is lit), bounded
+   it is kept when upright (world up known) and seen only head-on (specular), unless
+   (``opaque_peak``) the lit net sees a surface at the depth of its strongest return
+   (a specular pillar's point leaking its range into the beams beside it,
+   :func:`~mmfusion.fuse.planes.opaque_peak`), and extended over the connected region
+   where net and mmWave both see farther (mmWave within a footprint; the net alone
+   where the image is lit), bounded
    by image edges (and, with ``pane_holes``, the pieces of it inside
    that region's convex hull that furniture cut off). The beam aimed along the normal
    must report the pane's range (head-on). In the dark (no image to tell what lies
@@ -115,6 +118,7 @@ from mmfusion.fuse.planes import (
     is_head_on,
     is_specular,
     is_upright,
+    opaque_peak,
     panes_from_seeds,
     returns_coplanar,
 )
@@ -167,6 +171,7 @@ FUSED_DEFAULTS: dict = {
     "floor_panes": True,
     "floor_pockets": True,
     "dark_footprints": True,
+    "opaque_peak": True,
 }
 """Options of the ``fused`` fuser (see the module docstring; docs/fusion.md)."""
 
@@ -206,6 +211,7 @@ FUSED_HELP: dict[str, str] = {
     "floor_panes": "step 6: the lit floor left out where mmWave's returns are seen through (a pane on it)",
     "floor_pockets": "step 6: the floor's pockets between things on it (its colour, enclosed by edges)",
     "dark_footprints": "step 6b: the dark floor and ceiling also in the footprint of each return seeing them",
+    "opaque_peak": "step 5: no pane whose strongest return lies where the lit net sees a surface as near",
 }
 """One line per option of :data:`FUSED_DEFAULTS` (``mmfusion plugins``)."""
 
@@ -491,8 +497,11 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
         rays = _pixel_rays(inputs.camera)
         strong = pane_seed & (conf >= o["pane_confidence"])
         pool = okk & (conf >= o["pane_confidence"])
+        far_k = sample_image(net_far_ref, smp.uv)
         for pane in panes_from_seeds(smp, strong, smp.origin_m, pool):
             if not (is_upright(pane, inputs.up) and is_specular(pane, smp) and is_head_on(pane, smp)):
+                continue
+            if o["opaque_peak"] and opaque_peak(pane, smp, pool, far_k, lit_k, o["plane_rel_tol"]):
                 continue
             mask, dp = grow_pane(pane, smp, rays, net_far_ref, mm, edges(), o["plane_rel_tol"],
                                  o["pane_holes"], beam_r, lit_p)

@@ -231,6 +231,33 @@ def is_head_on(pane: Pane, samples: DepthSamples) -> bool:
     return bool(np.any(np.abs(samples.range_m[same_beam] - pane.rho_m) <= pane.rho_tol_m))
 
 
+def opaque_peak(pane: Pane, samples: DepthSamples, pool: np.ndarray, net_far_k: np.ndarray,
+                lit_k: np.ndarray, rel_tol: float) -> bool:
+    """Whether the pane's specular point lies on an opaque surface that the camera sees
+    (then it is that surface's, not a pane's).
+
+    The beam aimed at a specular point returns it strongest, and its neighbours see it
+    through their sidelobes at the same range: a specular metal pillar or a cabinet's
+    face leaks its range into the beams beside it, where the net sees the wall beyond,
+    so those returns pass for a pane seen through. The strongest of the ``pool``'s
+    returns (``[K] bool``, the confident ones) at the pane's range (:data:`RANGE_TOL`)
+    within :data:`NORMAL_CONE_DEG` of its normal is taken as the specular point's beam;
+    where the image is lit there (``lit_k`` ``[K]``, the lit map at the returns) and the
+    net's farther reading there (``net_far_k`` ``[K]`` [m]) is within ``rel_tol`` of that
+    return's depth or nearer, the camera sees an opaque surface at the specular point;
+    through a pane it sees beyond it. False without powers (``strength_w``)."""
+    if samples.strength_w is None:
+        return False
+    tol = max(RANGE_TOL[0], RANGE_TOL[1] * pane.rho_m)
+    cand = (pool & (np.abs(samples.range_m - pane.rho_m) <= tol)
+            & (samples.directions @ pane.normal >= np.cos(np.deg2rad(NORMAL_CONE_DEG))))
+    p = np.where(cand & np.isfinite(samples.strength_w), samples.strength_w, -np.inf)
+    if not np.isfinite(p).any():
+        return False
+    q = int(np.argmax(p))
+    return bool(lit_k[q] >= 0.5 and net_far_k[q] <= (1.0 + rel_tol) * samples.depth_m[q])
+
+
 def is_specular(pane: Pane, samples: DepthSamples, cone_deg: float = CONE_DEG) -> bool:
     """Whether the plane is seen only near head-on, as a smooth pane is, rather than by
     many beams away from its normal, as an opaque diffusely scattering surface is.
