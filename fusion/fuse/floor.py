@@ -203,18 +203,17 @@ def floor_pockets(floor: np.ndarray, plane_z: np.ndarray, aligned: np.ndarray, l
     d2[cand] = colour_distance2(image, floor, cand)
     cand &= d2 < POCKET_K2
     n, lab, stats, _ = cv2.connectedComponentsWithStats(cand.astype(np.uint8), connectivity=4)
-    area = np.bincount(lab.ravel(), minlength=n)
-    seen = np.bincount(lab.ravel(), weights=support.ravel(), minlength=n)
-    keep = seen > POCKET_SUPPORT * area
+    seen = np.bincount(lab[support], minlength=n)
+    keep = seen > POCKET_SUPPORT * stats[:, cv2.CC_STAT_AREA]
     keep[0] = False
-    near_edge = within_px(edges, POCKET_EDGE_PX)
     h, w = floor.shape
+    m = 1 + POCKET_EDGE_PX  # the ring, and the edges within reach of it
     for i in np.flatnonzero(keep):  # the few pieces mmWave sees: are they enclosed?
         x, y, bw, bh = stats[i, :4]
-        box = (slice(max(0, y - 1), min(h, y + bh + 1)), slice(max(0, x - 1), min(w, x + bw + 1)))
+        box = (slice(max(0, y - m), min(h, y + bh + m)), slice(max(0, x - m), min(w, x + bw + m)))
         piece = lab[box] == i
         ring = cv2.dilate(piece.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool) & ~piece
-        keep[i] = np.mean(near_edge[box][ring]) >= POCKET_EDGE
+        keep[i] = np.mean(within_px(edges[box], POCKET_EDGE_PX)[ring]) >= POCKET_EDGE
     return keep[lab]
 
 
