@@ -48,6 +48,7 @@ from mmfusion.fuse.floor import (
     Floor,
     big_pieces,
     grown,
+    level_distance,
     level_height,
     level_support,
     sees_level,
@@ -108,11 +109,12 @@ def dark_levels(samples: DepthSamples, rays: np.ndarray, up, mm: np.ndarray, lit
         if lit_too and lit_veto is not None:  # the lit net sees something clearly nearer
             with np.errstate(invalid="ignore"):
                 where = where & ~(~dark & (lit_veto < dp))
+        dist = level_distance(samples, sees, dark.shape)  # one distance map, two radii
+        support = level_support(samples, sees, dark.shape, beam_r, distance=dist)
         sure = None
         if footprints:
-            sure = level_support(samples, sees, dark.shape, beam_r, FOOTPRINT_BEAMS) & dark
-        mask = dark_region(where & np.isfinite(dp), dp, mm, level_support(samples, sees, dark.shape, beam_r),
-                           tol_m, tol_rel, sure)
+            sure = level_support(samples, sees, dark.shape, beam_r, FOOTPRINT_BEAMS, dist) & dark
+        mask = dark_region(where & np.isfinite(dp), dp, mm, support, tol_m, tol_rel, sure)
         if mask.any():
             out.append(Floor(mask, np.where(mask, dp, np.nan).astype(np.float32), h,
                              float(np.mean(samples.confidence[sees]))))

@@ -68,7 +68,7 @@ import cv2
 import numpy as np
 
 from mmfusion.fuse.align import DepthSamples, sample_image
-from mmfusion.fuse.planes import plane_depth, within_px
+from mmfusion.fuse.planes import distance_px, plane_depth, within_px
 from mmfusion.fuse.spread import splat
 
 NORMAL_STEP_PX = 4
@@ -169,38 +169,42 @@ def grow_floor(seed: np.ndarray, plane_z: np.ndarray, aligned: np.ndarray, lit: 
 
 
 def colour_floor(floor: np.ndarray, plane_z: np.ndarray, aligned: np.ndarray, lit: np.ndarray,
-                 edges: np.ndarray, image: np.ndarray, rel: float) -> tuple[np.ndarray, np.ndarray]:
+                 edges: np.ndarray, image: np.ndarray, rel: float,
+                 blurred: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``(mask, by_colour)``, both ``[H, W] bool``: step 7 of the module docstring on
     ``floor`` (``[H, W] bool``, the floor grown so far). ``by_colour``: the pixels, not
     in ``floor``, of the 4-connected components that hold a pixel of it of the lit pixels
     off ``edges`` with the floor's colour (:func:`colour_distance2` below
     :data:`COLOUR_K2`) where ``aligned`` >= (1 - ``rel``) x ``plane_z``; ``mask``: ``floor``
     and ``by_colour`` less the pixels beyond :data:`COLOUR_VETO_K2`. ``image`` ``[H, W, 3]
-    uint8`` RGB; depths [m]; the colours are those of ``floor``."""
+    uint8`` RGB (``blurred``: as :func:`colour_distance2` takes it); depths [m]; the
+    colours are those of ``floor``."""
     with np.errstate(invalid="ignore"):
         cand = ((lit >= 0.5) & ~edges & ~floor & np.isfinite(plane_z)
                 & (aligned >= (1.0 - rel) * plane_z))
     at = cand | floor
     d2 = np.full(floor.shape, np.inf, np.float32)
-    d2[at] = colour_distance2(image, floor, at)
+    d2[at] = colour_distance2(image, floor, at, blurred)
     by_colour = grown(floor, cand & (d2 < COLOUR_K2)) & ~floor
     return (floor | by_colour) & (d2 <= COLOUR_VETO_K2), by_colour
 
 
 def floor_pockets(floor: np.ndarray, plane_z: np.ndarray, aligned: np.ndarray, lit: np.ndarray,
-                  edges: np.ndarray, image: np.ndarray, support: np.ndarray, veto_rel: float) -> np.ndarray:
+                  edges: np.ndarray, image: np.ndarray, support: np.ndarray, veto_rel: float,
+                  blurred: np.ndarray | None = None) -> np.ndarray:
     """``[H, W] bool``: the floor's pockets, step 8 of the module docstring, not in
     ``floor`` (``[H, W] bool``, the floor so far, whose colours they are compared with).
     ``plane_z`` and ``aligned`` ``[H, W]`` [m] the plane's and the aligned net's depths
     (the plane's NaN off it), ``lit`` in [0, 1], ``edges`` and ``support`` ``[H, W]
-    bool``, ``image`` ``[H, W, 3] uint8`` RGB."""
+    bool``, ``image`` ``[H, W, 3] uint8`` RGB (``blurred``: as :func:`colour_distance2`
+    takes it)."""
     with np.errstate(invalid="ignore"):
         cand = ((lit >= 0.5) & ~edges & ~floor & np.isfinite(plane_z)
                 & (aligned >= (1.0 - veto_rel) * plane_z))
     if not cand.any() or not floor.any():
         return np.zeros_like(floor)
     d2 = np.full(floor.shape, np.inf, np.float32)
-    d2[cand] = colour_distance2(image, floor, cand)
+    d2[cand] = colour_distance2(image, floor, cand, blurred)
     cand &= d2 < POCKET_K2
     n, lab, stats, _ = cv2.connectedComponentsWithStats(cand.astype(np.uint8), connectivity=4)
     seen = np.bincount(lab[support], minlength=n)
@@ -217,14 +221,21 @@ def floor_pockets(floor: np.ndarray, plane_z: np.ndarray, aligned: np.ndarray, l
     return keep[lab]
 
 
-def colour_distance2(image: np.ndarray, region: np.ndarray, at: np.ndarray) -> np.ndarray:
+def colour_blur(image: np.ndarray) -> np.ndarray:
+    """``[H, W, 3] uint8``: ``image`` (RGB) blurred by :data:`COLOUR_BLUR_PX`, the image
+    whose colours :func:`colour_distance2` compares."""
+    return cv2.GaussianBlur(np.ascontiguousarray(image, dtype=np.uint8), (0, 0), COLOUR_BLUR_PX)
+
+
+def colour_distance2(image: np.ndarray, region: np.ndarray, at: np.ndarray,
+                     blurred: np.ndarray | None = None) -> np.ndarray:
     """``[N] float32``: the squared Mahalanobis distances of the ``N`` pixels of ``at``
     (``[H, W] bool``) to the colours of ``region`` (``[H, W] bool``, at least one pixel),
     in CIELAB (OpenCV's 8-bit scaling) of ``image`` (``[H, W, 3] uint8`` RGB) blurred by
-    :data:`COLOUR_BLUR_PX`. The covariance gets one level squared on its diagonal, so a
-    flat colour still has a spread."""
-    blur = cv2.GaussianBlur(np.ascontiguousarray(image, dtype=np.uint8), (0, 0), COLOUR_BLUR_PX)
-    flat = blur.reshape(-1, 3)
+    :data:`COLOUR_BLUR_PX` (``blurred``: that blur, :func:`colour_blur`, when the caller
+    has it already). The covariance gets one level squared on its diagonal, so a flat
+    colour still has a spread."""
+    flat = (colour_blur(image) if blurred is None else blurred).reshape(-1, 3)
 
     def lab(mask):  # [3, n] float32 CIELAB of the pixels of mask, a row per channel
         px = flat[np.flatnonzero(mask)][None]
@@ -302,13 +313,21 @@ def sees_level(y_k: np.ndarray, h: float) -> np.ndarray:
     return np.abs(y_k - h) < sees_tolerance(h)
 
 
-def level_support(samples: DepthSamples, sees: np.ndarray, shape: tuple[int, int],
-                  beam_r: float, beams: float = SUPPORT_BEAMS) -> np.ndarray:
+def level_distance(samples: DepthSamples, sees: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """``[H, W] float32``: each pixel's distance [px] to the nearest return of ``sees``
+    ``[K] bool`` (as :func:`~mmfusion.fuse.planes.within_px` measures it)."""
+    ones = np.ones(int(sees.sum()))
+    return distance_px(splat(shape, samples.uv[sees], ones, ones)[1] > 0)
+
+
+def level_support(samples: DepthSamples, sees: np.ndarray, shape: tuple[int, int], beam_r: float,
+                  beams: float = SUPPORT_BEAMS, distance: np.ndarray | None = None) -> np.ndarray:
     """``[H, W] bool``: the pixels within ``beams`` (:data:`SUPPORT_BEAMS`) footprint
     radii (``beam_r`` [px]) of a return of ``sees`` ``[K] bool``: where mmWave sees the
-    plane."""
-    ones = np.ones(int(sees.sum()))
-    return within_px(splat(shape, samples.uv[sees], ones, ones)[1] > 0, max(1, round(beams * beam_r)))
+    plane (``distance``: :func:`level_distance`, when the caller has it already)."""
+    if distance is None:
+        distance = level_distance(samples, sees, shape)
+    return distance <= max(1, round(beams * beam_r))
 
 
 def big_pieces(mask: np.ndarray) -> np.ndarray:
@@ -364,10 +383,11 @@ def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
     by_colour = pockets = None
     if edges is not None:
         mask = grow_floor(mask, depth, aligned, lit, edges, rel_tol)
+        blurred = colour_blur(image) if image is not None else None  # one blur for both
         if image is not None and colour_rel > 0:
-            mask, by_colour = colour_floor(mask, depth, aligned, lit, edges, image, colour_rel)
+            mask, by_colour = colour_floor(mask, depth, aligned, lit, edges, image, colour_rel, blurred)
         if image is not None and pocket_veto > 0:
-            pockets = floor_pockets(mask, depth, aligned, lit, edges, image, support, pocket_veto)
+            pockets = floor_pockets(mask, depth, aligned, lit, edges, image, support, pocket_veto, blurred)
             mask = mask | pockets
     return Floor(mask, np.where(mask, depth, np.nan).astype(np.float32), h,
                  float(np.mean(samples.confidence[sees])), by_colour, pockets)

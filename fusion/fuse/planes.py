@@ -118,9 +118,7 @@ def panes_from_seeds(samples: DepthSamples, seed: np.ndarray, origin_m: np.ndarr
         n = np.sum(wts * samples.directions[members], axis=0)
         n /= np.linalg.norm(n)
         if pool is not None:
-            near = _same_range_around(samples, members, pool & (np.abs(samples.range_m - rho) <= tol)
-                                      & (samples.directions @ n >= np.cos(np.deg2rad(NORMAL_CONE_DEG))),
-                                      step)
+            near = _same_range_around(samples, members, _same_range_in_cone(samples, pool, rho, n), step)
             n = np.sum(samples.confidence[near][:, None] * samples.directions[near], axis=0)
             n /= np.linalg.norm(n)
         else:
@@ -150,19 +148,41 @@ def _strongest_direction(samples: DepthSamples, group: np.ndarray, step: float) 
     Where the two agree (:data:`PEAK_AGREE_STEPS`) the mean is kept: a full ring of
     sidelobe returns centres it on the specular point finer than one beam's direction
     does."""
-    if samples.strength_w is None:
+    top = _strongest(samples, group)
+    if top is None:
         return None
-    idx = np.flatnonzero(group)
-    p = samples.strength_w[idx]
-    ok = np.isfinite(p) & (p > 0)
-    if not ok.any():
-        return None
-    idx, p = idx[ok], p[ok]
-    d = samples.directions[idx]
-    top = int(np.argmax(p))
-    close = np.linalg.norm(d - d[top], axis=1) <= 2.0 * step
+    idx = np.flatnonzero(group & _has_power(samples))
+    p, d = samples.strength_w[idx], samples.directions[idx]
+    close = np.linalg.norm(d - samples.directions[top], axis=1) <= 2.0 * step
     n = np.sum(p[close, None] * d[close], axis=0)
     return n / np.linalg.norm(n)
+
+
+def _has_power(samples: DepthSamples) -> np.ndarray:
+    """``[K] bool``: the returns whose power is known and positive (all False without
+    ``strength_w``)."""
+    if samples.strength_w is None:
+        return np.zeros(samples.k, dtype=bool)
+    with np.errstate(invalid="ignore"):
+        return np.isfinite(samples.strength_w) & (samples.strength_w > 0)
+
+
+def _strongest(samples: DepthSamples, group: np.ndarray) -> int | None:
+    """Index of the strongest return of ``group`` (``[K] bool``) whose power is known;
+    None when there is none."""
+    ok = group & _has_power(samples)
+    if not ok.any():
+        return None
+    return int(np.flatnonzero(ok)[np.argmax(samples.strength_w[ok])])
+
+
+def _same_range_in_cone(samples: DepthSamples, pool: np.ndarray, rho: float,
+                        normal: np.ndarray) -> np.ndarray:
+    """``[K] bool``: the returns of ``pool`` at the range ``rho`` [m] (within
+    :data:`RANGE_TOL`) whose beams point within :data:`NORMAL_CONE_DEG` of ``normal``."""
+    tol = max(RANGE_TOL[0], RANGE_TOL[1] * rho)
+    return (pool & (np.abs(samples.range_m - rho) <= tol)
+            & (samples.directions @ normal >= np.cos(np.deg2rad(NORMAL_CONE_DEG))))
 
 
 def _direction_step(samples: DepthSamples) -> float:
@@ -246,15 +266,9 @@ def opaque_peak(pane: Pane, samples: DepthSamples, pool: np.ndarray, net_far_k: 
     net's farther reading there (``net_far_k`` ``[K]`` [m]) is within ``rel_tol`` of that
     return's depth or nearer, the camera sees an opaque surface at the specular point;
     through a pane it sees beyond it. False without powers (``strength_w``)."""
-    if samples.strength_w is None:
+    q = _strongest(samples, _same_range_in_cone(samples, pool, pane.rho_m, pane.normal))
+    if q is None:
         return False
-    tol = max(RANGE_TOL[0], RANGE_TOL[1] * pane.rho_m)
-    cand = (pool & (np.abs(samples.range_m - pane.rho_m) <= tol)
-            & (samples.directions @ pane.normal >= np.cos(np.deg2rad(NORMAL_CONE_DEG))))
-    p = np.where(cand & np.isfinite(samples.strength_w), samples.strength_w, -np.inf)
-    if not np.isfinite(p).any():
-        return False
-    q = int(np.argmax(p))
     return bool(lit_k[q] >= 0.5 and net_far_k[q] <= (1.0 + rel_tol) * samples.depth_m[q])
 
 
@@ -300,7 +314,13 @@ def within_px(mask: np.ndarray, radius_px: float) -> np.ndarray:
     ``[H, W] bool`` (its dilation by a disk). Distances are OpenCV's 5x5 chamfer
     ``distanceTransform``, within 2 % of the Euclidean distance and four times cheaper than
     the exact transform (which ``dilate`` with a disk of more than a few px is slower still)."""
-    return cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5) <= round(radius_px)
+    return distance_px(mask) <= round(radius_px)
+
+
+def distance_px(mask: np.ndarray) -> np.ndarray:
+    """``[H, W] float32``: each pixel's distance [px] to the nearest pixel of ``mask``
+    ``[H, W] bool`` (OpenCV's 5x5 chamfer ``distanceTransform``, :func:`within_px`)."""
+    return cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5)
 
 
 def behind_plane(dp: np.ndarray, net_depth: np.ndarray, mm_depth: np.ndarray, rel_tol: float,
