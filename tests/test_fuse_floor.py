@@ -418,7 +418,7 @@ def test_floor_takes_its_pockets_enclosed_by_edges_where_mmwave_sees_the_floor(m
     from mmfusion.fuse import floor as floor_module
 
     depth, oid_img, frame, pocket = _frame_on_floor()
-    oid = np.where(frame, 2, np.where(pocket, 1, _scene()[1]))
+    oid = np.where(frame, 2, oid_img)  # the objects' ids (the image's too, the frame's being 2)
     smp, _ = _contaminated(depth, oid, share=0.2)
     inner = pocket & (cv2.distanceTransform(pocket.astype(np.uint8), cv2.DIST_L2, 5) >= 4)
     off = _pocket_floor(depth, oid, smp, oid_img, pocket, 0.0)
@@ -453,7 +453,7 @@ def test_fused_floor_pockets_join_the_plane_source():
     import cv2
 
     depth, oid_img, frame, pocket = _frame_on_floor()
-    oid = np.where(frame, 2, np.where(pocket, 1, _scene()[1]))
+    oid = np.where(frame, 2, oid_img)  # the objects' ids (the image's too, the frame's being 2)
     smp, _ = _contaminated(depth, oid, share=0.2)
     net = np.where(pocket, 0.75 * depth, depth).astype(np.float32)
     inp = dataclasses.replace(_inputs(net, _rgb(oid_img), smp), up=UP)
