@@ -192,8 +192,8 @@ def test_dark_floor_takes_the_footprints_of_its_returns_where_the_map_spreads_a_
     onto the floor around it. Of the floor 9 to 12 px from the box that the map reads
     too near (beyond the tolerance of 0.15 m and 10 %), beside it (no beam reaches below
     its foot), under 10 % is the floor without ``footprints``, over 90 % with them (the
-    floor-seeing returns' footprints, 4 px, reach 2 px from the box), within 2 cm of the
-    truth; they take no pixel of the box."""
+    floor-seeing returns' footprints, 1.5 x 4 px, reach up to the box), within 2 cm of
+    the truth; they take no pixel of the box."""
     import cv2
 
     rays = CAM.pixel_rays()

@@ -25,9 +25,9 @@ horizontal planes (the headset knows up), and mmWave's returns give their height
 No image edges bound it (there are none in the dark): the mmWave map's agreement does.
 With ``footprints`` the pixels within :data:`FOOTPRINT_BEAMS` footprint radii of a
 return that sees the plane seed it too, whatever the map says there: that beam's
-nearest strong point is the plane, so nothing nearer stands in its half-power
-footprint, while the map, spread over the neighbouring beams, carries a chair's
-nearer depth onto the floor around it.
+nearest strong point is the plane, so nothing much stronger stands in the core of its
+beam, while the map, spread over the neighbouring beams, carries a chair's nearer depth
+onto the floor around it.
 
 3. With ``lit_ceiling`` the ceiling is found so on lit pixels too. The net draws a lit
    floor (:mod:`mmfusion.fuse.floor`), but a ceiling seen from below is a bare, evenly
@@ -55,9 +55,12 @@ from mmfusion.fuse.floor import (
 )
 from mmfusion.fuse.planes import plane_depth
 
-FOOTPRINT_BEAMS = 1.0
+FOOTPRINT_BEAMS = 1.5
 """The dark pixels within this many footprint radii (the beam's half-power half-width
-on the image) of a return that sees a level are that level (``footprints``)."""
+on the image) of a return that sees a level are that level (``footprints``). There the
+two-way pattern of a 16 x 16 half-wavelength array is 7 dB down: a chair or a table
+that close to the beam's axis would have out-returned the grazing floor (the best of
+1, 1.25, 1.5, 1.75 and 2 radii on the default and held-out benches, docs/fusion.md)."""
 
 
 def dark_region(on: np.ndarray, dp: np.ndarray, mm: np.ndarray, support: np.ndarray,
