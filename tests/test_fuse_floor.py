@@ -10,7 +10,7 @@ import dataclasses
 import numpy as np
 
 from mmfusion.fuse.align import align_ranges
-from mmfusion.fuse.floor import floor_plane
+from mmfusion.fuse.floor import Floor, floor_plane
 from mmfusion.fuse.fused import SOURCE, fuse_depth
 from tests.test_fusers import CAM, H, W, _drift, _inputs, _rgb, _samples, _scene
 
@@ -372,26 +372,30 @@ def test_fused_floor_leaves_out_the_floor_seen_through_a_pane_on_it():
         assert np.mean(kept) > 0.9, (rows, cols, np.mean(kept))
 
 
-def _frame_on_floor(frame_oid=2):
+def _frame_on_floor(frame_oid=2, opening=None):
     """The test room with a frame standing on the floor 2.5 m away (bars 5 px wide, the
     object id ``frame_oid`` in the image: 2 another colour, 1 the floor's): through its
-    opening the camera sees the floor behind it, a pocket of floor enclosed by the
-    frame's edges. ``(depth, oid_img, frame, pocket)``, the last two ``[H, W] bool``."""
+    opening (or ``opening``, ``[H, W] bool`` inside it) the camera sees the floor behind
+    it, a pocket of floor enclosed by the frame's edges. ``(depth, oid_img, frame,
+    pocket)``, the last two ``[H, W] bool``."""
     depth, oid = _scene()
     frame = np.zeros((H, W), bool)
     frame[128:167, 109:212] = True
     pocket = np.zeros((H, W), bool)
     pocket[133:162, 114:207] = True
+    if opening is not None:
+        pocket = opening & frame
     frame &= ~pocket
     assert np.all(oid[pocket] == 1) and np.all(depth[pocket] > 2.5)
     depth[frame], oid[frame] = 2.5, 2
     return depth, np.where(frame, frame_oid, oid), frame, pocket
 
 
-def _pocket_floor(depth, oid, smp, oid_img, pocket, veto):
+def _pocket_floor(depth, oid, smp, oid_img, pocket, veto, seen_through=None):
     """The floor (steps 6-8) from a net that reads the pocket 0.75 of its depth (a coarse
     net blurs the frame into the floor it encloses: beyond step 7's 0.2), pockets on
-    with the net's veto share ``veto`` (0: off)."""
+    with the net's veto share ``veto`` (0: off), mmWave's returns ``seen_through``
+    (``[H, W] bool`` or None)."""
     from mmfusion.fuse.planes import image_edges
     from mmfusion.fuse.spread import gray01
 
@@ -400,7 +404,7 @@ def _pocket_floor(depth, oid, smp, oid_img, pocket, veto):
     lit = np.ones((H, W), np.float32)
     edges = image_edges(gray01(rgb), lit)
     return floor_plane(net, CAM.pixel_rays().astype(np.float32), UP, lit, smp, 4.0, edges, 0.05,
-                       rgb, 0.2, veto)
+                       rgb, 0.2, veto, seen_through)
 
 
 def test_floor_takes_its_pockets_enclosed_by_edges_where_mmwave_sees_the_floor(monkeypatch):
@@ -408,11 +412,12 @@ def test_floor_takes_its_pockets_enclosed_by_edges_where_mmwave_sees_the_floor(m
     pocket (cut off by the frame's edges, the net 25 % near); with pockets (veto 0.5)
     over 90 % of it 4 px or more from the frame (an edge's line is 2 px wide), marked
     ``pockets``, at the plane's depth (99th percentile within 2 % of the truth), and no
-    pixel of the frame. Not taken:
-    the pocket when every beam in it returns the frame's range (mmWave does not see the
-    floor there), and the pocket and the frame when the frame has the floor's colour
-    (no edge encloses them: the pixels around are the floor's; without that rule they
-    are)."""
+    pixel of the frame. When every beam in it returns the frame's range (mmWave does not
+    see the floor there, as between chairs) it is still taken (2 700 px, past
+    :data:`POCKET_MIN_PIECE`), unless it lies where those returns are seen through (a
+    pane in the frame: ``seen_through``), and a pocket of 6 x 6 px is not (a speck).
+    Not taken: the pocket and the frame when the frame has the floor's colour (no edge
+    encloses them: the pixels around are the floor's; without that rule they are)."""
     import cv2
 
     from mmfusion.fuse import floor as floor_module
@@ -434,7 +439,28 @@ def test_floor_takes_its_pockets_enclosed_by_edges_where_mmwave_sees_the_floor(m
     rho = np.where(pocket[i, j], 2.5 / smp.directions[:, 2], smp.range_m)
     blind = align_ranges(rho, smp.directions, np.zeros(3), CAM, np.full(smp.k, 0.9))
     unseen = _pocket_floor(depth, oid, blind, oid_img, pocket, 0.5)
-    assert np.mean(unseen.mask[pocket]) < 0.05, np.mean(unseen.mask[pocket])
+    assert pocket.sum() >= floor_module.POCKET_MIN_PIECE * H * W
+    assert np.mean(unseen.mask[inner]) > 0.9, np.mean(unseen.mask[inner])
+    through = unseen.without_seen_through(pocket)  # ... seen through: a pane in the frame
+    assert np.mean(through.mask[pocket]) < 0.05 and not through.pockets[pocket].any()
+    assert np.array_equal(through.mask, unseen.mask & ~unseen.pockets)
+    assert np.all(np.isnan(through.depth_m[~through.mask]))
+    seen_through = _pocket_floor(depth, oid, blind, oid_img, pocket, 0.5, pocket)
+    assert np.array_equal(seen_through.mask, through.mask)
+    # a speck: the frame's opening 12 x 12 px, every beam over it the frame's, with the
+    # least pocket 288 px (5e-3 of this small image)
+    monkeypatch.setattr(floor_module, "POCKET_MIN_PIECE", 5e-3)
+    speck = np.zeros((H, W), bool)
+    speck[142:154, 154:166] = True
+    depth_s, oid_s, frame_s, _ = _frame_on_floor(opening=speck)
+    rho_s = np.where((frame_s | speck)[i, j], 2.5 / smp.directions[:, 2], smp.range_m)
+    blind_s = align_ranges(rho_s, smp.directions, np.zeros(3), CAM, np.full(smp.k, 0.9))
+    small = _pocket_floor(depth_s, np.where(frame_s, 2, oid_s), blind_s, oid_s, speck, 0.5)
+    assert not small.mask[speck].any()
+    seen = _pocket_floor(depth_s, np.where(frame_s, 2, oid_s), smp, oid_s, speck, 0.5)
+    core = speck & (cv2.distanceTransform(speck.astype(np.uint8), cv2.DIST_L2, 5) >= 4)
+    assert np.mean(seen.mask[core]) > 0.8, np.mean(seen.mask[core])  # seen by mmWave: kept
+    monkeypatch.setattr(floor_module, "POCKET_MIN_PIECE", 2e-4)
     # a frame of the floor's colour: no edges around it, nothing of it or of its opening
     # is a pocket (without the rule of the edges both are, the frame at the floor's depth)
     depth_c, oid_c, frame_c, _ = _frame_on_floor(frame_oid=1)
@@ -446,10 +472,15 @@ def test_floor_takes_its_pockets_enclosed_by_edges_where_mmwave_sees_the_floor(m
     assert np.mean(unruled.pockets[frame_c]) > 0.2 and np.mean(unruled.pockets[pocket]) > 0.5
 
 
-def test_fused_floor_pockets_join_the_plane_source():
+def test_fused_floor_pockets_join_the_plane_source(monkeypatch):
     """In the fused map the frame's pocket (as above) is the floor plane with
     ``floor_pockets`` (over 90 % of it 4 px or more from the frame, AbsRel under 2 %
-    there) and not without it (under 10 %, the net's 25 % near depth showing)."""
+    there) and not without it (under 10 %, the net's 25 % near depth showing). When
+    every beam over the opening returns the frame's range (and the net reads 25 %
+    near: a coarse net blurring the frame in, mmWave not seeing the floor past
+    the things around, as between chairs) it is still the floor (over 90 %), unless
+    step 3 finds those returns seen through there (its map, handed to
+    :meth:`Floor.without_seen_through`, made the pocket's pixels: under 10 %)."""
     import cv2
 
     depth, oid_img, frame, pocket = _frame_on_floor()
@@ -463,3 +494,15 @@ def test_fused_floor_pockets_join_the_plane_source():
     assert np.mean(np.abs(on.fused.depth[inner] - depth[inner]) / depth[inner]) < 0.02
     off = fuse_depth(inp, {"floor_pockets": False})
     assert np.mean(off.fused.source[inner] == SOURCE["plane"]) < 0.1
+    i, j = smp.uv[:, 1].astype(int), smp.uv[:, 0].astype(int)
+    rho = np.where((frame | pocket)[i, j], 2.5 / smp.directions[:, 2], smp.range_m)
+    blind = align_ranges(rho, smp.directions, np.zeros(3), CAM, np.full(smp.k, 0.9))
+    chairs = fuse_depth(dataclasses.replace(inp, samples=blind))
+    assert np.mean(chairs.fused.source[inner] == SOURCE["plane"]) > 0.9
+    # the pockets are tested against step 3's map of returns seen through
+    seen = []
+    real = Floor.without_seen_through
+    monkeypatch.setattr(Floor, "without_seen_through", lambda fl, st: seen.append(st) or real(fl, pocket))
+    pane = fuse_depth(dataclasses.replace(inp, samples=blind))
+    assert len(seen) == 1 and np.array_equal(seen[0], pane.transparent)
+    assert np.mean(pane.fused.source[inner] == SOURCE["plane"]) < 0.1

@@ -56,12 +56,21 @@ the returns inside the net's floor region is the floor's height.
    depth at least (1 - ``veto_rel``) times the plane's), that is enclosed by image edges
    (at least :data:`POCKET_EDGE` of the pixels around it within
    :data:`POCKET_EDGE_PX` of one: a wall's foot of the floor's colour is bounded by a
-   change of colour, not by edges) and where mmWave sees the floor (more than
-   :data:`POCKET_SUPPORT` of it within step 4's support).
+   change of colour, not by edges), and either mmWave sees the floor on it (more than
+   :data:`POCKET_SUPPORT` of it within step 4's support) or it is at least
+   :data:`POCKET_MIN_PIECE` of the image: the beams over a pocket between chairs
+   return the chairs around it (a chair out-returns a grazing floor through the beam's
+   skirt), so mmWave's support does not reach the floor that the camera sees there.
+   What the support kept out, the floor seen through a pane that stands on it (a
+   pocket of the floor's colour enclosed by the pane's frame), the fuser leaves out by
+   mmWave's own test: a pocket more than :data:`POCKET_SEEN_THROUGH` of which lies
+   where mmWave's returns are seen through (nearer than the locally scaled net, step 3
+   of :mod:`mmfusion.fuse.fused`) is dropped (:meth:`Floor.without_seen_through`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import cv2
@@ -109,8 +118,15 @@ POCKET_EDGE_PX = 2
 """An image edge this near [px] bounds a pocket (an edge detector's line may lie a
 pixel or two off the boundary of colour)."""
 POCKET_SUPPORT = 0.5
-"""More than this share of a pocket lies within the support of the floor-seeing
-returns (step 4 of the module docstring)."""
+"""A pocket is seen by mmWave when more than this share of it lies within the support of
+the floor-seeing returns (step 4 of the module docstring)."""
+POCKET_MIN_PIECE = 2e-4
+"""A pocket that mmWave does not see is kept when at least this share of the image (a
+few beams' spacings across, 46 px at 640x360): smaller, it is a speck of the floor's
+colour that the image's noise cut out of a surface standing on it (a dim desk top)."""
+POCKET_SEEN_THROUGH = 0.5
+"""A pocket more than this share of whose pixels lie where mmWave's returns are seen
+through (nearer than the net: a pane standing on the floor) is not kept."""
 COLOUR_BLUR_PX = 2.0
 """Std of the Gaussian blur [px] that evens out the image's noise (a path-traced or a
 dim camera frame) before the floor's colours are compared."""
@@ -132,6 +148,18 @@ class Floor:
     pockets: np.ndarray | None = None
     """``[H, W] bool``, the part of ``mask`` that the floor's pockets added (step 8 of
     the module docstring), or None."""
+    candidates: Pockets | None = None
+    """The pocket candidates of step 8 (:func:`floor_pockets`), or None."""
+
+    def without_seen_through(self, seen_through: np.ndarray) -> Floor:
+        """This floor less its pockets mostly seen through (:meth:`Pockets.kept` with
+        ``seen_through``, ``[H, W] bool``)."""
+        if self.candidates is None:
+            return self
+        drop = self.pockets & ~self.candidates.kept(seen_through)
+        mask = self.mask & ~drop
+        return dataclasses.replace(self, mask=mask, depth_m=np.where(mask, self.depth_m, np.nan),
+                                   pockets=self.pockets & ~drop)
 
 
 def normals(points: np.ndarray, step: int = NORMAL_STEP_PX) -> np.ndarray:
@@ -189,11 +217,36 @@ def colour_floor(floor: np.ndarray, plane_z: np.ndarray, aligned: np.ndarray, li
     return (floor | by_colour) & (d2 <= COLOUR_VETO_K2), by_colour
 
 
+@dataclass(frozen=True)
+class Pockets:
+    """The floor's pocket candidates (step 8 of the module docstring): the enclosed
+    pieces ``labels`` ``[H, W] int32`` (0: none, 1..n-1 a piece), and per label ``[n]``
+    its ``area`` [px] and whether mmWave sees the floor on it (``supported``)."""
+
+    labels: np.ndarray
+    area: np.ndarray
+    supported: np.ndarray
+
+    def kept(self, seen_through: np.ndarray | None = None) -> np.ndarray:
+        """``[H, W] bool``: the pockets kept, those that mmWave sees the floor on or of at
+        least :data:`POCKET_MIN_PIECE` of the image, less (with ``seen_through``, ``[H, W]
+        bool``: where mmWave's returns are seen through, nearer than the net) those
+        mostly seen through (more than :data:`POCKET_SEEN_THROUGH` of them)."""
+        keep = self.supported | (self.area >= POCKET_MIN_PIECE * self.labels.size)
+        if seen_through is not None:
+            through = np.bincount(self.labels.ravel(), weights=seen_through.ravel(),
+                                  minlength=self.area.size)
+            keep = keep & (through <= POCKET_SEEN_THROUGH * self.area)
+        keep[0] = False
+        return keep[self.labels]
+
+
 def floor_pockets(floor: np.ndarray, plane_z: np.ndarray, aligned: np.ndarray, lit: np.ndarray,
                   edges: np.ndarray, image: np.ndarray, support: np.ndarray, veto_rel: float,
-                  blurred: np.ndarray | None = None) -> np.ndarray:
-    """``[H, W] bool``: the floor's pockets, step 8 of the module docstring, not in
-    ``floor`` (``[H, W] bool``, the floor so far, whose colours they are compared with).
+                  blurred: np.ndarray | None = None) -> Pockets:
+    """The floor's pocket candidates, step 8 of the module docstring, off ``floor``
+    (``[H, W] bool``, the floor so far, whose colours they are compared with): the
+    enclosed pieces; :meth:`Pockets.kept` applies the rest of the step's rules.
     ``plane_z`` and ``aligned`` ``[H, W]`` [m] the plane's and the aligned net's depths
     (the plane's NaN off it), ``lit`` in [0, 1], ``edges`` and ``support`` ``[H, W]
     bool``, ``image`` ``[H, W, 3] uint8`` RGB (``blurred``: as :func:`colour_distance2`
@@ -202,23 +255,25 @@ def floor_pockets(floor: np.ndarray, plane_z: np.ndarray, aligned: np.ndarray, l
         cand = ((lit >= 0.5) & ~edges & ~floor & np.isfinite(plane_z)
                 & (aligned >= (1.0 - veto_rel) * plane_z))
     if not cand.any() or not floor.any():
-        return np.zeros_like(floor)
+        none = np.zeros(1, bool)
+        return Pockets(np.zeros(floor.shape, np.int32), np.zeros(1, np.int64), none)
     d2 = np.full(floor.shape, np.inf, np.float32)
     d2[cand] = colour_distance2(image, floor, cand, blurred)
     cand &= d2 < POCKET_K2
     n, lab, stats, _ = cv2.connectedComponentsWithStats(cand.astype(np.uint8), connectivity=4)
-    seen = np.bincount(lab[support], minlength=n)
-    keep = seen > POCKET_SUPPORT * stats[:, cv2.CC_STAT_AREA]
-    keep[0] = False
+    area = stats[:, cv2.CC_STAT_AREA].astype(np.int64)
+    supported = np.bincount(lab[support], minlength=n) > POCKET_SUPPORT * area
+    may = supported | (area >= POCKET_MIN_PIECE * lab.size)
+    may[0] = False
     h, w = floor.shape
     m = 1 + POCKET_EDGE_PX  # the ring, and the edges within reach of it
-    for i in np.flatnonzero(keep):  # the few pieces mmWave sees: are they enclosed?
+    for i in np.flatnonzero(may):  # the pieces that may be kept: are they enclosed?
         x, y, bw, bh = stats[i, :4]
         box = (slice(max(0, y - m), min(h, y + bh + m)), slice(max(0, x - m), min(w, x + bw + m)))
         piece = lab[box] == i
         ring = cv2.dilate(piece.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool) & ~piece
-        keep[i] = np.mean(within_px(edges[box], POCKET_EDGE_PX)[ring]) >= POCKET_EDGE
-    return keep[lab]
+        may[i] = np.mean(within_px(edges[box], POCKET_EDGE_PX)[ring]) >= POCKET_EDGE
+    return Pockets(np.where(may[lab], lab, 0).astype(np.int32), area, supported)
 
 
 def colour_blur(image: np.ndarray) -> np.ndarray:
@@ -342,14 +397,17 @@ def big_pieces(mask: np.ndarray) -> np.ndarray:
 def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
                 samples: DepthSamples, beam_r: float, edges: np.ndarray | None = None,
                 rel_tol: float = 0.05, image: np.ndarray | None = None,
-                colour_rel: float = 0.0, pocket_veto: float = 0.0) -> Floor | None:
+                colour_rel: float = 0.0, pocket_veto: float = 0.0,
+                seen_through: np.ndarray | None = None) -> Floor | None:
     """The floor (module docstring) from the aligned net depth ``[H, W]`` [m], the unit
     pixel rays ``[H, W, 3]``, up (camera frame), the lit map ``[H, W]`` in [0, 1] and the
     mmWave returns; None when there is none (no up, too few floor pixels or returns).
     With ``edges`` (``[H, W] bool`` image edges) the floor is grown up to them (step 6,
     tolerance ``rel_tol``), and with ``image`` (``[H, W, 3] uint8``) and ``colour_rel`` > 0
     on over the floor's colour and off what is far from it (step 7); with ``image`` and
-    ``pocket_veto`` > 0 (the net's veto share) its pockets join it (step 8)."""
+    ``pocket_veto`` > 0 (the net's veto share) its pockets join it (step 8; less those
+    mostly ``seen_through``, ``[H, W] bool``, when given: :meth:`Floor.without_seen_through`
+    takes them off later)."""
     if up is None or samples.k == 0:
         return None
     u = np.asarray(up, dtype=np.float64)
@@ -380,14 +438,15 @@ def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
     mask = big_pieces(region & support & np.isfinite(depth))
     if not mask.any():
         return None
-    by_colour = pockets = None
+    by_colour = pockets = cands = None
     if edges is not None:
         mask = grow_floor(mask, depth, aligned, lit, edges, rel_tol)
         blurred = colour_blur(image) if image is not None else None  # one blur for both
         if image is not None and colour_rel > 0:
             mask, by_colour = colour_floor(mask, depth, aligned, lit, edges, image, colour_rel, blurred)
         if image is not None and pocket_veto > 0:
-            pockets = floor_pockets(mask, depth, aligned, lit, edges, image, support, pocket_veto, blurred)
+            cands = floor_pockets(mask, depth, aligned, lit, edges, image, support, pocket_veto, blurred)
+            pockets = cands.kept(seen_through)
             mask = mask | pockets
     return Floor(mask, np.where(mask, depth, np.nan).astype(np.float32), h,
-                 float(np.mean(samples.confidence[sees])), by_colour, pockets)
+                 float(np.mean(samples.confidence[sees])), by_colour, pockets, cands)

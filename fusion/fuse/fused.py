@@ -73,8 +73,11 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
    standing on the floor, which the camera sees the floor through
    (:func:`_floor_seen_through`); with ``floor_pockets`` also the floor's pockets
    between the things that stand on it (:func:`mmfusion.fuse.floor.floor_pockets`:
-   the floor's colour, enclosed by image edges, seen by mmWave, not vetoed by the net
-   as a dark pane is, ``dark_veto_rel``). It joins the ``plane`` source.
+   the floor's colour, enclosed by image edges, seen by mmWave or not a speck, not
+   vetoed by the net as a dark pane is, ``dark_veto_rel``), less those mostly where
+   step 3 found mmWave's returns seen through (the floor behind a pane standing on it,
+   :meth:`mmfusion.fuse.floor.Floor.without_seen_through`). It joins the ``plane``
+   source.
 6b. In the dark (``dark_levels``, :mod:`mmfusion.fuse.dark_levels`): the floor and the
    ceiling at the heights mmWave's farthest horizontal layers of returns give, kept on
    the dark pixels where mmWave sees them and its map agrees with the plane (within
@@ -535,6 +538,8 @@ def fuse_depth(inputs, options: dict | None = None) -> FusedDetail:
         walls = _worker().submit(dark_walls, smp, _pixel_rays(inputs.camera), inputs.up, mm, lit,
                                  beam_r, o["transparent_m"], o["transparent_rel"])
     lit_floor = floor.result() if floor is not None else None
+    if lit_floor is not None:  # a pocket mostly seen through is the floor behind a pane
+        lit_floor = lit_floor.without_seen_through(transparent)
     behind_pane = None
     if lit_floor is not None and o["floor_panes"]:
         behind_pane = _floor_seen_through(lit_floor.mask & ~plane, through_k, smp, wk, sig_mm,
