@@ -74,7 +74,8 @@ def test_floor_grows_up_to_image_edges_past_beams_that_read_too_near():
     """Every floor beam in the right half of the image reads too near, so no return there
     sees the floor: the support of the returns alone keeps little of that half; grown up to
     the image's edges the floor covers it, and stops at the box and the table top, which
-    stand in front of the plane (none of their pixels is taken). The height is found
+    stand in front of the plane (none of their pixels is taken, but for their outline's
+    corners, under 5 % of it, where the edge line's band bends: step 9's fringe). The height is found
     within 2 cm; on the floor the mask's depth is within 2 % of the truth, and the few
     pixels it takes off the floor (at the wall's foot, under 1 % of the rest) within the
     growth's 5 % tolerance plus that."""
@@ -92,13 +93,19 @@ def test_floor_grows_up_to_image_edges_past_beams_that_read_too_near():
     assert seeded is not None and grown is not None
     assert np.mean(seeded.mask[right]) < 0.5, np.mean(seeded.mask[right])
     assert np.mean(grown.mask[right]) > 0.9, np.mean(grown.mask[right])
-    assert not grown.mask[oid >= 2].any()  # the box face and the table top
+    import cv2
+
+    things = oid >= 2  # the box face and the table top
+    inside = cv2.erode(things.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    assert not grown.mask[inside].any()
+    assert np.mean(grown.mask[things & ~inside]) < 0.05, np.mean(grown.mask[things & ~inside])
     assert abs(grown.height_m - FLOOR_Y) < 0.02, grown.height_m
     rel = np.abs(grown.depth_m - depth) / depth
     floor = _floor_pixels(oid)
     # on the floor: the height's error; off it (the wall's foot) within the tolerance
     assert np.percentile(rel[grown.mask & floor], 99) < 0.02
-    assert np.mean(grown.mask[~floor]) < 0.01 and np.all(rel[grown.mask & ~floor] < 0.05 + 0.02)
+    assert np.mean(grown.mask[~floor]) < 0.01
+    assert np.all(rel[grown.mask & ~floor & ~things] < 0.05 + 0.02)
 
 
 def test_no_floor_without_up_or_in_the_dark():
@@ -238,7 +245,8 @@ def test_floor_grows_over_the_nets_halo_by_the_floors_colour():
     assert plain is not None and col is not None and plain.by_colour is None
     assert np.mean(plain.mask[halo]) < 1 / 3, np.mean(plain.mask[halo])
     assert np.mean(col.mask[inner]) > 0.9, np.mean(col.mask[inner])
-    assert np.all(col.by_colour == (col.mask & ~plain.mask))
+    # the colour's pixels, apart from each floor's fringe on the edge lines (step 9)
+    assert np.all(col.by_colour == (col.mask & ~col.fringe & ~(plain.mask & ~plain.fringe)))
     assert not col.mask[oid >= 2].any()
     rel = np.abs(col.depth_m[halo & col.mask] - depth[halo & col.mask]) / depth[halo & col.mask]
     assert np.percentile(rel, 99) < 0.02
@@ -431,7 +439,8 @@ def test_floor_takes_its_pockets_enclosed_by_edges_where_mmwave_sees_the_floor(m
     assert off is not None and on is not None and off.pockets is None
     assert np.mean(off.mask[pocket]) < 0.05, np.mean(off.mask[pocket])
     assert np.mean(on.mask[inner]) > 0.9, np.mean(on.mask[inner])
-    assert np.all(on.pockets == (on.mask & ~off.mask)) and not on.mask[frame].any()
+    assert np.all(on.pockets == (on.mask & ~on.fringe & ~(off.mask & ~off.fringe)))
+    assert not on.mask[frame].any()
     got = on.mask & pocket
     assert np.percentile(np.abs(on.depth_m[got] - depth[got]) / depth[got], 99) < 0.02
     # mmWave sees the frame, not the floor, in every beam over the pocket
@@ -506,3 +515,43 @@ def test_fused_floor_pockets_join_the_plane_source(monkeypatch):
     pane = fuse_depth(dataclasses.replace(inp, samples=blind))
     assert len(seen) == 1 and np.array_equal(seen[0], pane.transparent)
     assert np.mean(pane.fused.source[inner] == SOURCE["plane"]) < 0.1
+
+
+def test_floor_takes_the_layer_of_an_edge_lines_band_on_its_side(monkeypatch):
+    """The image's edge lines are dilated by one pixel (a band 3 px wide), and steps 6-8
+    stop at the band: the floor's side of it is floor the plane leaves out (between a
+    chair and the floor, 1 px of every 3). Step 9 takes the band's layer that touches
+    the floor off the band, not its centre line. In the test room, of the floor's
+    pixels on a band, 4-connected to the floor off it and not on the floor without
+    step 9 (monkeypatched out; step 4's seeds may lie on a band), over 90 % are the floor
+    with it, at the plane's depth (within 2 %); of the box's and the table's pixels none
+    but their outline's corners, under 5 % of it, where the band bends."""
+    import cv2
+
+    from mmfusion.fuse import floor as floor_module
+    from mmfusion.fuse.planes import image_edges
+    from mmfusion.fuse.spread import gray01
+
+    depth, oid = _room_with_table()
+    smp, _ = _contaminated(depth, oid, share=0.2, all_near_from_u=W // 2)  # the right half grown
+    lit = np.ones((H, W), np.float32)
+    rays = CAM.pixel_rays().astype(np.float32)
+    edges = image_edges(gray01(_rgb(oid)), lit)
+    fl = floor_plane(depth.astype(np.float32), rays, UP, lit, smp, 4.0, edges, 0.05)
+    real = floor_module.edge_fringe
+    monkeypatch.setattr(floor_module, "edge_fringe", lambda floor, e, may: np.zeros_like(may))
+    bare = floor_plane(depth.astype(np.float32), rays, UP, lit, smp, 4.0, edges, 0.05)
+    monkeypatch.setattr(floor_module, "edge_fringe", real)
+    assert fl is not None and bare is not None and fl.fringe.any() and not bare.fringe.any()
+    assert np.all(edges[fl.fringe]) and np.array_equal(bare.mask, fl.mask & ~fl.fringe)
+    cross = cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3))
+    beside = cv2.dilate((bare.mask & ~edges).astype(np.uint8), cross) > 0
+    layer = edges & beside & (oid == 1) & ~bare.mask
+    assert layer.sum() > 50, layer.sum()
+    assert np.mean(fl.mask[layer]) > 0.9, np.mean(fl.mask[layer])
+    got = fl.fringe & (oid == 1)
+    assert np.all(np.abs(fl.depth_m[got] - depth[got]) / depth[got] < 0.02)
+    things = oid >= 2
+    inside = cv2.erode(things.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    assert not fl.fringe[inside].any()
+    assert np.mean(fl.fringe[things & ~inside]) < 0.05

@@ -66,6 +66,13 @@ the returns inside the net's floor region is the floor's height.
    mmWave's own test: a pocket more than :data:`POCKET_SEEN_THROUGH` of which lies
    where mmWave's returns are seen through (nearer than the locally scaled net, step 3
    of :mod:`mmfusion.fuse.fused`) is dropped (:meth:`Floor.without_seen_through`).
+9. with image edges given, the fringe (:func:`edge_fringe`, :attr:`Floor.fringe`): the
+   edges are lines dilated by one pixel (:func:`mmfusion.fuse.planes.image_edges`), a
+   band 3 px wide that steps 6-8 stop at, so the floor's side of every band (between a
+   chair's outline and the floor, one pixel of its three) is left out. The band's
+   layer 4-connected to the floor off the band joins it, not the band's centre line
+   (the band eroded by one pixel, which is the edge line): where the line bends round
+   a corner the layer may hold the corner's pixel of what stands there.
 """
 
 from __future__ import annotations
@@ -150,16 +157,26 @@ class Floor:
     the module docstring), or None."""
     candidates: Pockets | None = None
     """The pocket candidates of step 8 (:func:`floor_pockets`), or None."""
+    fringe: np.ndarray | None = None
+    """``[H, W] bool``, the part of ``mask`` on the image's edge lines that step 9 added
+    (:func:`edge_fringe`), or None."""
 
     def without_seen_through(self, seen_through: np.ndarray) -> Floor:
         """This floor less its pockets mostly seen through (:meth:`Pockets.kept` with
-        ``seen_through``, ``[H, W] bool``)."""
+        ``seen_through``, ``[H, W] bool``), and less the fringe that only they held."""
         if self.candidates is None:
             return self
         drop = self.pockets & ~self.candidates.kept(seen_through)
+        if not drop.any():
+            return self
         mask = self.mask & ~drop
+        fringe = self.fringe
+        if fringe is not None:
+            core = mask & ~fringe
+            fringe = edge_fringe(core, fringe, fringe)  # the fringe beside what is left
+            mask = core | fringe
         return dataclasses.replace(self, mask=mask, depth_m=np.where(mask, self.depth_m, np.nan),
-                                   pockets=self.pockets & ~drop)
+                                   pockets=self.pockets & ~drop, fringe=fringe)
 
 
 def normals(points: np.ndarray, step: int = NORMAL_STEP_PX) -> np.ndarray:
@@ -274,6 +291,15 @@ def floor_pockets(floor: np.ndarray, plane_z: np.ndarray, aligned: np.ndarray, l
         ring = cv2.dilate(piece.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool) & ~piece
         may[i] = np.mean(within_px(edges[box], POCKET_EDGE_PX)[ring]) >= POCKET_EDGE
     return Pockets(np.where(may[lab], lab, 0).astype(np.int32), area, supported)
+
+
+def edge_fringe(floor: np.ndarray, edges: np.ndarray, may: np.ndarray) -> np.ndarray:
+    """``[H, W] bool``: the pixels of ``may`` (``[H, W] bool``: on the image's ``edges``,
+    off their centre lines, lit, the ray meeting the plane) 4-connected to a pixel of
+    ``floor`` off ``edges`` (both ``[H, W] bool``): the one-pixel layer of an edge line's
+    band on the floor's side (step 9 of the module docstring)."""
+    near = cv2.dilate((floor & ~edges).astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_CROSS, (3, 3)))
+    return may & (near > 0) & ~floor
 
 
 def colour_blur(image: np.ndarray) -> np.ndarray:
@@ -407,7 +433,7 @@ def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
     on over the floor's colour and off what is far from it (step 7); with ``image`` and
     ``pocket_veto`` > 0 (the net's veto share) its pockets join it (step 8; less those
     mostly ``seen_through``, ``[H, W] bool``, when given: :meth:`Floor.without_seen_through`
-    takes them off later)."""
+    takes them off later); with ``edges``, the floor's side of their bands (step 9)."""
     if up is None or samples.k == 0:
         return None
     u = np.asarray(up, dtype=np.float64)
@@ -438,7 +464,7 @@ def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
     mask = big_pieces(region & support & np.isfinite(depth))
     if not mask.any():
         return None
-    by_colour = pockets = cands = None
+    by_colour = pockets = cands = fringe = None
     if edges is not None:
         mask = grow_floor(mask, depth, aligned, lit, edges, rel_tol)
         blurred = colour_blur(image) if image is not None else None  # one blur for both
@@ -448,5 +474,10 @@ def floor_plane(aligned: np.ndarray, rays: np.ndarray, up, lit: np.ndarray,
             cands = floor_pockets(mask, depth, aligned, lit, edges, image, support, pocket_veto, blurred)
             pockets = cands.kept(seen_through)
             mask = mask | pockets
+        # the edge lines' bands less their centre lines (image_edges dilates each line by
+        # one pixel): the layer of the band beside the floor lies on the floor's side
+        centre = cv2.erode(edges.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+        fringe = edge_fringe(mask, edges, edges & ~centre & lit_px & np.isfinite(depth))
+        mask = mask | fringe
     return Floor(mask, np.where(mask, depth, np.nan).astype(np.float32), h,
-                 float(np.mean(samples.confidence[sees])), by_colour, pockets, cands)
+                 float(np.mean(samples.confidence[sees])), by_colour, pockets, cands, fringe)

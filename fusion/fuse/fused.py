@@ -76,8 +76,9 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
    the floor's colour, enclosed by image edges, seen by mmWave or not a speck, not
    vetoed by the net as a dark pane is, ``dark_veto_rel``), less those mostly where
    step 3 found mmWave's returns seen through (the floor behind a pane standing on it,
-   :meth:`mmfusion.fuse.floor.Floor.without_seen_through`). It joins the ``plane``
-   source.
+   :meth:`mmfusion.fuse.floor.Floor.without_seen_through`), and the floor's side of
+   the image's edge lines (their bands, 3 px wide, less the line: the floor's step 9).
+   It joins the ``plane`` source.
 6b. In the dark (``dark_levels``, :mod:`mmfusion.fuse.dark_levels`): the floor and the
    ceiling at the heights mmWave's farthest horizontal layers of returns give, kept on
    the dark pixels where mmWave sees them and its map agrees with the plane (within
