@@ -82,8 +82,9 @@ the sparse mmWave depth samples (:mod:`mmfusion.fuse.align`) and the image:
 6b. In the dark (``dark_levels``, :mod:`mmfusion.fuse.dark_levels`): the floor and the
    ceiling at the heights mmWave's farthest horizontal layers of returns give, kept on
    the dark pixels where mmWave sees them and its map agrees with the plane (within
-   ``transparent_m`` and ``transparent_rel``), and (``dark_footprints``) within a
-   footprint radius of each return that sees them, whatever the map says; off panes
+   ``transparent_m`` and ``transparent_rel``), and (``dark_footprints``) within 1.5
+   footprint radii (:data:`~mmfusion.fuse.dark_levels.FOOTPRINT_BEAMS`) of each return
+   that sees them, whatever the map says; off panes
    and the lit floor. With ``lit_ceiling`` the ceiling so on lit pixels too.
 6c. In the dark (``dark_walls``, :mod:`mmfusion.fuse.dark_walls`), when no pane was
    found: the walls, upright planes through lines of returns at every height, grown
